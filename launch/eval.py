@@ -1,0 +1,61 @@
+"""Evaluate a policy on a relocate task, without a viewer.
+
+    python launch/eval.py --task=relocate_flashlight --policy=random --episodes=100
+    python launch/eval.py --task=all --policy=home --episodes=10
+    python launch/eval.py --task=relocate_apple --video=apple.mp4
+
+Policies: `random` (uniform actions), `zero` (the all-zeros action, which
+commands every actuator's mid-range) and `home` (holds the start pose).
+Trained checkpoints arrive with the NPG agent.
+"""
+
+from absl import app, flags
+
+from synergy_suite import evaluation, tasks
+
+_TASK = flags.DEFINE_string("task", "relocate_flashlight",
+                            f"Task name, or 'all'. Known: {', '.join(tasks.ALL)}.")
+_POLICY = flags.DEFINE_enum("policy", "random", ["random", "zero", "home"], "Policy.")
+_EPISODES = flags.DEFINE_integer("episodes", 100, "Episodes per task.")
+_SEED = flags.DEFINE_integer("seed", 0, "Seed of the environment and the policy.")
+_TIME_LIMIT = flags.DEFINE_integer("time_limit", 200, "Control steps per episode.")
+_VIDEO = flags.DEFINE_string("video", None, "Write the first episode(s) to this mp4 "
+                             "(offscreen: MUJOCO_GL=egl, the default, or osmesa).")
+_VIDEO_EPISODES = flags.DEFINE_integer("video_episodes", 1, "Episodes in the video.")
+_CAMERA = flags.DEFINE_string("camera", "fixed", "Camera: fixed, front or side.")
+
+
+def _policy(name, env, seed):
+    spec = env.action_spec()
+    if name == "random":
+        return evaluation.random_policy(spec, seed)
+    if name == "zero":
+        return evaluation.constant_policy(spec.generate_value())
+    env.reset()  # compiles the model, so the home controls are known
+    task = env.task
+    return evaluation.constant_policy(
+        task.action_space.from_control(task.hand.home_control(env.physics)))
+
+
+def main(argv):
+    del argv
+    names = tasks.ALL if _TASK.value == "all" else [_TASK.value]
+    for name in names:
+        try:
+            env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value)
+        except ValueError as e:  # unknown task, bad time limit: say so, no traceback
+            raise app.UsageError(str(e)) from e
+        video = _VIDEO.value
+        if video and len(names) > 1:
+            stem, ext = video.rsplit(".", 1) if "." in video else (video, "mp4")
+            video = f"{stem}_{name}.{ext}"
+        result = evaluation.evaluate(
+            env, _policy(_POLICY.value, env, _SEED.value), _EPISODES.value,
+            video_path=video, video_episodes=_VIDEO_EPISODES.value, camera=_CAMERA.value)
+        print(f"{name}  policy={_POLICY.value}  {result.summary()}", flush=True)
+        if video:
+            print(f"video: {video}")
+
+
+if __name__ == "__main__":
+    app.run(main)

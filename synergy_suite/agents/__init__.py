@@ -1,0 +1,1 @@
+"""The RL side: the Natural Policy Gradient agent (see DESIGN.md)."""

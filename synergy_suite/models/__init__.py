@@ -1,0 +1,1 @@
+"""JAX synergy models: PointNet encoder, CNF decoder, regressor (see DESIGN.md)."""

@@ -1,0 +1,243 @@
+"""Relocate: grasp an object from the table and carry it to a target in the air.
+
+The reward is the paper's Eq. 10 and success is DAPG's criterion. The task owns
+physics, reward and success bookkeeping; an agent sees only observations,
+rewards and the `goal_achieved` / `episode_success` accessors.
+"""
+
+import collections
+import dataclasses
+import math
+from typing import Optional, Tuple
+
+import numpy as np
+from dm_control import composer, mjcf
+from dm_control.composer import initializers
+from dm_control.composer.observation import observable
+from dm_control.composer.variation import distributions, rotations
+
+from synergy_suite.tasks import action_spaces as action_spaces_lib
+from synergy_suite.tasks import adroit, arena as arena_lib
+
+PHYSICS_TIMESTEP = 0.002
+CONTROL_TIMESTEP = 0.01  # frame skip 5, as DAPG
+PLACEMENT_CLEARANCE = 0.001  # m above the table, so a new object never penetrates it
+
+
+@dataclasses.dataclass(frozen=True)
+class RelocateConfig:
+    """Everything about an episode that a user may want to change."""
+    time_limit: int = 200  # control steps
+    object_x_range: Tuple[float, float] = (-0.15, 0.15)
+    object_y_range: Tuple[float, float] = (-0.15, 0.3)
+    target_x_range: Tuple[float, float] = (-0.2, 0.2)
+    target_y_range: Tuple[float, float] = (-0.2, 0.2)
+    target_z_range: Tuple[float, float] = (0.15, 0.35)
+    lift_threshold: Optional[float] = None  # o_z; default rest height + lift_margin
+    lift_margin: float = 0.04
+    success_distance: float = 0.1  # a step achieves the goal within this of the target
+    success_steps: int = 25  # an episode succeeds with MORE than this many such steps
+
+    def __post_init__(self):
+        if not (isinstance(self.time_limit, (int, np.integer)) and self.time_limit > 0):
+            raise ValueError(f"time_limit must be a positive number of control steps, "
+                             f"got {self.time_limit!r}")
+        for name in ("object_x_range", "object_y_range", "target_x_range",
+                     "target_y_range", "target_z_range"):
+            low, high = getattr(self, name)
+            if not low <= high:
+                raise ValueError(f"{name} must be (low, high) with low <= high, got "
+                                 f"{getattr(self, name)}")
+        if not self.success_distance > 0:
+            raise ValueError(f"success_distance must be positive, got {self.success_distance}")
+
+
+class UniformYaw:
+    """A composer variation: quaternions of a uniform rotation about z."""
+
+    def __call__(self, initial_value=None, current_value=None, random_state=None):
+        yaw = random_state.uniform(-np.pi, np.pi)
+        return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+class Relocate(composer.Task):
+    """Move `prop` from a random spot on the table to a random target in the air."""
+
+    def __init__(self, prop, action_space: str = "joints",
+                 config: RelocateConfig = RelocateConfig(),
+                 arena: Optional[arena_lib.TableArena] = None,
+                 hand: Optional[adroit.AdroitHand] = None, **action_space_kwargs):
+        self._config = config
+        self._arena = arena or arena_lib.TableArena()
+        self._hand = hand or adroit.AdroitHand()
+        self._prop = prop
+        self._arena.attach(self._hand)
+        self._arena.add_free_entity(self._prop)
+        self._target = self._arena.mjcf_model.worldbody.add(
+            "site", name="target", type="sphere", size=(0.03,), rgba=(0.1, 0.9, 0.1, 0.35),
+            group=0)
+        self._action_space_name = action_spaces_lib.check_name(action_space)
+        self._action_space_kwargs = action_space_kwargs
+        self._action_space = None  # needs the compiled control ranges
+
+        self._lift_threshold = (config.lift_threshold if config.lift_threshold is not None
+                                else prop.rest_height + config.lift_margin)
+        self._object_placer = initializers.PropPlacer(
+            props=[prop],
+            position=distributions.Uniform(
+                low=(config.object_x_range[0], config.object_y_range[0],
+                     prop.rest_height + PLACEMENT_CLEARANCE),
+                high=(config.object_x_range[1], config.object_y_range[1],
+                      prop.rest_height + PLACEMENT_CLEARANCE)),
+            quaternion=UniformYaw(), ignore_collisions=False, settle_physics=False,
+            max_attempts_per_prop=100)
+        self._target_low = np.array([config.target_x_range[0], config.target_y_range[0],
+                                     config.target_z_range[0]])
+        self._target_high = np.array([config.target_x_range[1], config.target_y_range[1],
+                                      config.target_z_range[1]])
+
+        self._hand.observables.joint_positions.enabled = True
+        self._task_observables = collections.OrderedDict(
+            palm_to_object=observable.Generic(self._palm_to_object),
+            palm_to_target=observable.Generic(self._palm_to_target),
+            object_to_target=observable.Generic(self._object_to_target),
+            object_orientation=observable.Generic(self._object_quat),
+            goal_achieved=observable.Generic(
+                lambda p: np.array([float(self.goal_achieved(p))])),
+        )
+        for name, obs in self._task_observables.items():
+            obs.enabled = name != "goal_achieved"
+
+        self.set_timesteps(control_timestep=CONTROL_TIMESTEP,
+                           physics_timestep=PHYSICS_TIMESTEP)
+        self._steps = 0
+        self._goal_steps = 0
+
+    # ---- structure -------------------------------------------------------------
+    @property
+    def root_entity(self):
+        return self._arena
+
+    @property
+    def arena(self):
+        return self._arena
+
+    @property
+    def hand(self):
+        return self._hand
+
+    @property
+    def prop(self):
+        return self._prop
+
+    @property
+    def target_site(self):
+        return self._target
+
+    @property
+    def config(self) -> RelocateConfig:
+        return self._config
+
+    @property
+    def lift_threshold(self) -> float:
+        return self._lift_threshold
+
+    @property
+    def task_observables(self):
+        return self._task_observables
+
+    @property
+    def action_space(self) -> action_spaces_lib.ActionSpace:
+        if self._action_space is None:
+            raise RuntimeError("the action space is built when the model compiles; "
+                               "call env.reset() first")
+        return self._action_space
+
+    # ---- compiled-model bookkeeping: indices read once, used every step ----------
+    def after_compile(self, physics, random_state):
+        self._palm_id = int(physics.bind(self._hand.palm_site).element_id)
+        self._target_id = int(physics.bind(self._target).element_id)
+        frame = mjcf.get_attachment_frame(self._prop.mjcf_model)
+        self._object_body_id = int(physics.bind(frame).element_id)
+        ranges = self._hand.control_ranges(physics)
+        self._action_space = action_spaces_lib.make(
+            self._action_space_name, ranges, [a.name for a in self._hand.actuators],
+            **self._action_space_kwargs)
+
+    def _palm_to_object(self, physics):
+        data = physics.data
+        return data.xpos[self._object_body_id] - data.site_xpos[self._palm_id]
+
+    def _palm_to_target(self, physics):
+        data = physics.data
+        return data.site_xpos[self._target_id] - data.site_xpos[self._palm_id]
+
+    def _object_to_target(self, physics):
+        data = physics.data
+        return data.site_xpos[self._target_id] - data.xpos[self._object_body_id]
+
+    def _object_quat(self, physics):
+        quat = physics.data.xquat[self._object_body_id].copy()
+        return quat if quat[0] >= 0 else -quat  # one sign per rotation
+
+    # ---- episode ----------------------------------------------------------------
+    def initialize_episode(self, physics, random_state):
+        self._hand.go_home(physics)
+        physics.bind(self._target).pos = random_state.uniform(self._target_low,
+                                                              self._target_high)
+        self._object_placer(physics, random_state)
+        self._steps = 0
+        self._goal_steps = 0
+
+    def action_spec(self, physics):
+        return self.action_space.action_spec()
+
+    def before_step(self, physics, action, random_state):
+        # Validate before anything touches physics: a NaN never reaches MuJoCo.
+        action = self._action_space.validate(action)
+        self._hand.set_control(physics, self._action_space.to_control(action))
+
+    def after_step(self, physics, random_state):
+        self._steps += 1
+        self._goal_steps += self.goal_achieved(physics)
+
+    def _positions(self, physics):
+        """Palm, object and target positions as lists (fast scalar math)."""
+        data = physics.data
+        return (data.site_xpos[self._palm_id].tolist(),
+                data.xpos[self._object_body_id].tolist(),
+                data.site_xpos[self._target_id].tolist())
+
+    def get_reward(self, physics):
+        """Eq. 10: -r_po + (1 - r_pt - r_ot) * I(o_z > lambda_th)."""
+        palm, obj, target = self._positions(physics)
+        r_po = math.dist(palm, obj)
+        if obj[2] <= self._lift_threshold:
+            return -r_po
+        return -r_po + 1.0 - math.dist(palm, target) - math.dist(obj, target)
+
+    def should_terminate_episode(self, physics):
+        return self._steps >= self._config.time_limit
+
+    def get_discount(self, physics):
+        return 1.0  # the time limit truncates; nothing terminates an episode early
+
+    # ---- success ------------------------------------------------------------------
+    def goal_achieved(self, physics) -> bool:
+        """This step's flag: the object is within success_distance of the target."""
+        _, obj, target = self._positions(physics)
+        return math.dist(obj, target) < self._config.success_distance
+
+    @property
+    def steps(self) -> int:
+        return self._steps
+
+    @property
+    def goal_steps(self) -> int:
+        """Steps of this episode so far that achieved the goal."""
+        return self._goal_steps
+
+    @property
+    def episode_success(self) -> bool:
+        """DAPG's verdict: more than `success_steps` steps achieved the goal."""
+        return self._goal_steps > self._config.success_steps
