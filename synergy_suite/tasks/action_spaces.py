@@ -25,7 +25,6 @@ class ActionSpace(abc.ABC):
         self._half_range = (self._high - self._low) / 2
         self._actuator_names = tuple(actuator_names)
         self._spec = self._make_spec()
-        self._zeros = np.zeros(self._spec.shape)
 
     def action_spec(self) -> specs.BoundedArray:
         """What the policy outputs (built once: specs are costly to construct)."""
@@ -45,9 +44,10 @@ class ActionSpace(abc.ABC):
         if action.shape != self._spec.shape:
             raise ValueError(f"{self.name} action must have shape {self._spec.shape}, "
                              f"got {action.shape}")
-        # One BLAS call instead of isfinite().all(): a . 0 is NaN exactly when
-        # some entry is NaN or +-inf (inf * 0 = NaN).
-        if math.isnan(action @ self._zeros):
+        # One BLAS call first (cheaper than isfinite().all() on every step): a . a
+        # is finite unless an entry is NaN or inf, or a huge finite entry
+        # overflows, which the exact second check lets through.
+        if not math.isfinite(action @ action) and not np.isfinite(action).all():
             bad = np.flatnonzero(~np.isfinite(action)).tolist()
             raise ValueError(f"non-finite {self.name} action at indices {bad}: "
                              f"{action[bad].tolist()}")

@@ -135,7 +135,7 @@ SPECS: Dict[str, ObjectSpec] = {
         ObjectSpec("lightbulb", (0.06, 0.06, 0.102), 1.2, 0.06,
                    "E27 bulb, 6 cm glass, standing on its base; three parts"),
         ObjectSpec("hammer", (0.306, 0.11, 0.032), 1.0, 0.45,
-                   "30 cm claw hammer lying flat; two parts"),
+                   "30 cm hammer (handle and head) lying flat; two parts"),
     )
 }
 

@@ -65,12 +65,53 @@ def _validate_parts(parts, source):
             )
 
 
+def _point_in_triangles(point, triangles, eps=1e-9):
+    """Whether `point` (on the triangles' plane) lies in any of them."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    v0, v1, v2 = c - a, b - a, point - a
+    d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
+    d02, d12 = (v0 * v2).sum(1), (v1 * v2).sum(1)
+    denom = d00 * d11 - d01 * d01
+    u = (d11 * d02 - d01 * d12) / denom
+    v = (d00 * d12 - d01 * d02) / denom
+    return bool(np.any((u >= -eps) & (v >= -eps) & (u + v <= 1 + eps)))
+
+
+def resting_rotation(parts: Sequence[trimesh.Trimesh], center_of_mass) -> np.ndarray:
+    """4x4 rotation into the stable resting pose nearest the given orientation.
+
+    A rigid body rests on a face of its convex hull when its centre of mass
+    projects inside that face; of those faces, the one whose normal is closest
+    to straight down is turned to face -z. Without this an object modelled a
+    little off its rest (a flashlight's wider head) tips and sinks after release.
+    """
+    hull = trimesh.Trimesh(np.concatenate([p.vertices for p in parts])).convex_hull
+    normals, origins = hull.face_normals, hull.triangles[:, 0]
+    offsets = (normals * origins).sum(1)
+    planes = np.round(np.concatenate([normals, offsets[:, None]], axis=1), 6)
+    best, best_cos = None, -np.inf
+    for plane in np.unique(planes, axis=0):
+        members = np.all(planes == plane, axis=1)
+        normal = normals[members][0]
+        projected = center_of_mass - ((normal @ center_of_mass) - offsets[members][0]) * normal
+        if -normal[2] > best_cos and _point_in_triangles(projected, hull.triangles[members]):
+            best, best_cos = normal, -normal[2]
+    if best is None or best_cos > 1 - 1e-12:
+        return np.eye(4)
+    # The smallest rotation taking `best` to -z: no spurious yaw.
+    axis = np.cross(best, [0.0, 0.0, -1.0])
+    if np.linalg.norm(axis) < 1e-12:  # upside down: any horizontal axis will do
+        axis = np.array([1.0, 0.0, 0.0])
+    return trimesh.transformations.rotation_matrix(np.arccos(np.clip(best_cos, -1, 1)), axis)
+
+
 class MeshProp(composer.Entity):
     """A rigid object: one or more visual meshes and convex collision parts.
 
     The body frame sits at the centre of mass, so the prop's position is the
-    object position of the reward. Meshes are given in the prop's resting
-    orientation: a random yaw keeps the object resting on its base.
+    object position of the reward. The meshes are turned into the stable
+    resting pose nearest their given orientation, so a random yaw keeps the
+    object resting on its base.
     """
 
     def _build(self, name: str, collision_parts: Sequence[trimesh.Trimesh],
@@ -82,7 +123,8 @@ class MeshProp(composer.Entity):
             raise MeshError(f"{source}: mass must be a positive number, got {mass}")
         _validate_parts(collision_parts, source)
         volume, com = _mass_properties(collision_parts)
-        shift = trimesh.transformations.translation_matrix(-com)
+        shift = resting_rotation(collision_parts, com) @ (
+            trimesh.transformations.translation_matrix(-com))
         self._collision_parts = tuple(p.copy().apply_transform(shift)
                                       for p in collision_parts)
         self._visual_parts = tuple(
@@ -219,16 +261,18 @@ def _read_mesh(path: pathlib.Path):
         raise MeshError(f"{path}: the file is empty")
     file_type = path.suffix.lstrip(".").lower()
     try:
+        # Unprocessed first: processing would silently drop NaN vertices.
         loaded = trimesh.load(trimesh.util.wrap_as_stream(content),
-                              file_type=file_type, force="mesh", process=True)
+                              file_type=file_type, force="mesh", process=False)
     except Exception as e:  # trimesh raises many types for malformed files.
         raise MeshError(f"{path}: not a readable {file_type or 'mesh'} file ({e})") from e
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise MeshError(f"{path}: the mesh has no triangles")
     if not np.isfinite(loaded.vertices).all():
         raise MeshError(f"{path}: the mesh has non-finite (NaN or inf) vertices")
-    if not np.max(loaded.extents) > 0:
-        raise MeshError(f"{path}: the mesh has zero size")
+    loaded.process(validate=True)
+    if len(loaded.faces) == 0 or not np.max(loaded.extents) > 0:
+        raise MeshError(f"{path}: the mesh has no non-degenerate triangles")
     return loaded, content
 
 
@@ -239,7 +283,11 @@ def convex_parts(mesh: trimesh.Trimesh, content: bytes, source: str,
     The cache key is the file content plus the decomposition settings, so an
     edited file or other settings never reuse stale parts.
     """
-    hull = mesh.convex_hull
+    try:
+        hull = mesh.convex_hull
+    except Exception as e:  # qhull: all points on a plane or a line
+        raise MeshError(f"{source}: cannot be made into a valid collision shape: the mesh "
+                        f"is flat (no volume) ({str(e).splitlines()[0]})") from e
     if mesh.is_volume and mesh.volume >= 0.98 * hull.volume:
         return [hull], "convex"
     key = hashlib.sha256(

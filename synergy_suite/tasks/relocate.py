@@ -161,7 +161,7 @@ class Relocate(composer.Task):
         self._object_body_id = int(physics.bind(frame).element_id)
         ranges = self._hand.control_ranges(physics)
         self._action_space = action_spaces_lib.make(
-            self._action_space_name, ranges, [a.name for a in self._hand.actuators],
+            self._action_space_name, ranges, [a.full_identifier for a in self._hand.actuators],
             **self._action_space_kwargs)
 
     def _palm_to_object(self, physics):

@@ -1,0 +1,43 @@
+"""Shared fixtures: one compiled environment per task and test module."""
+
+import numpy as np
+import pytest
+
+from synergy_suite import tasks
+
+
+@pytest.fixture(scope="module", params=tasks.ALL)
+def task_env(request):
+    """(name, env) for every registered task; reset freely, but do not mutate config."""
+    env = tasks.load(request.param, seed=0)
+    env.reset()
+    yield request.param, env
+    env.close()
+
+
+def hold_action(env):
+    """The normalized action that holds the hand at its home pose.
+
+    (The zero action commands every actuator's mid-range, which moves the hand.)
+    """
+    task = env.task
+    return task.action_space.from_control(task.hand.home_control(env.physics))
+
+
+def place_object(env, position, quaternion=(1.0, 0.0, 0.0, 0.0)):
+    """Teleport the object (at rest) and recompute kinematics."""
+    physics = env.physics
+    env.task.prop.set_pose(physics, position=np.asarray(position), quaternion=quaternion)
+    env.task.prop.set_velocity(physics, velocity=np.zeros(3), angular_velocity=np.zeros(3))
+    physics.forward()
+
+
+def eq10(physics, task):
+    """The paper's Eq. 10 recomputed from named physics quantities."""
+    palm = physics.named.data.site_xpos["adroit/S_grasp"]
+    target = physics.named.data.site_xpos["target"]
+    obj = task.prop.get_pose(physics)[0]
+    r_po = np.linalg.norm(palm - obj)
+    r_pt = np.linalg.norm(palm - target)
+    r_ot = np.linalg.norm(obj - target)
+    return -r_po + (1 - r_pt - r_ot) * float(obj[2] > task.lift_threshold)

@@ -1,0 +1,69 @@
+"""launch/eval.py and the evaluation library, run for real."""
+
+import os
+import subprocess
+import sys
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+
+from synergy_suite import evaluation, tasks
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "launch", "eval.py"), *args],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+
+
+def test_eval_prints_success_rate_and_return_for_every_task():
+    result = _run("--task=all", "--policy=random", "--episodes=2", "--time_limit=15")
+    assert result.returncode == 0, result.stderr
+    lines = [l for l in result.stdout.splitlines() if "success" in l]
+    assert [l.split()[0] for l in lines] == list(tasks.ALL)
+    for line in lines:
+        assert "episodes 2" in line and "policy=random" in line and "return -" in line
+
+
+def test_eval_writes_a_video(tmp_path):
+    video = tmp_path / "clip.mp4"
+    result = _run("--task=relocate_apple", "--policy=home", "--episodes=1",
+                  "--time_limit=12", f"--video={video}")
+    assert result.returncode == 0, result.stderr
+    with imageio.get_reader(str(video)) as reader:
+        frames = [frame for frame in reader]
+    assert len(frames) == 12
+    assert frames[0].shape == (480, 640, 3) and frames[0].std() > 10  # not blank
+    assert not [f for f in os.listdir(tmp_path) if f != "clip.mp4"]  # no temp left
+
+
+def test_eval_rejects_an_unknown_task_cleanly():
+    result = _run("--task=relocate_pear", "--episodes=1")
+    assert result.returncode != 0
+    assert "unknown task 'relocate_pear'" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_home_policy_keeps_the_object_and_scores_minus_distance():
+    env = tasks.load("relocate_lightbulb", seed=4, time_limit=20)
+    env.reset()
+    hold = env.task.action_space.from_control(env.task.hand.home_control(env.physics))
+    result = evaluation.evaluate(env, evaluation.constant_policy(hold), episodes=3,
+                                 progress=False)
+    assert result.success_rate == 0.0 and not result.goal_steps.any()
+    # Resting object: every step's reward is -|palm - object|, between -1 m and 0.
+    assert np.all(result.returns < 0) and np.all(result.returns > -20)
+    assert "success 0.0 %" in result.summary()
+
+
+def test_random_policy_is_seeded_and_in_bounds():
+    spec = tasks.load("relocate_apple").action_spec()
+    a = evaluation.random_policy(spec, seed=1)
+    b = evaluation.random_policy(spec, seed=1)
+    first = [a(None) for _ in range(3)]
+    np.testing.assert_array_equal(first, [b(None) for _ in range(3)])
+    assert np.all(np.abs(first) <= 1)
+    with pytest.raises(ValueError, match="episodes must be at least 1"):
+        evaluation.evaluate(tasks.load("relocate_apple"), a, episodes=0)

@@ -1,0 +1,96 @@
+"""The fast environment returns exactly what composer's own loop returns."""
+
+import math
+
+import numpy as np
+import pytest
+from dm_control import composer
+
+from synergy_suite import tasks
+from synergy_suite.tasks import environment
+
+
+def _composer_env(name, seed, **kwargs):
+    return composer.Environment(
+        tasks.build_task(name, **kwargs), time_limit=math.inf, random_state=seed,
+        recompile_mjcf_every_episode=False, strip_singleton_obs_buffer_dim=True,
+        raise_exception_on_physics_error=False)
+
+
+def _rollout(env, steps=60, seed=0):
+    rng = np.random.default_rng(seed)
+    records = []
+    for _ in range(2):  # two episodes: resets must agree too
+        timestep = env.reset()
+        records.append(dict(timestep.observation))
+        for _ in range(steps):
+            timestep = env.step(rng.uniform(-1, 1, 30))
+            records.append((timestep.step_type, timestep.reward, timestep.discount,
+                            dict(timestep.observation), env.physics.get_state().copy()))
+            if timestep.last():
+                break
+    return records
+
+
+def _assert_same(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        if isinstance(x, dict):
+            x, y = (None, None, None, x, None), (None, None, None, y, None)
+        assert x[:3] == y[:3]
+        assert list(x[3]) == list(y[3])  # same keys, same order
+        for key in x[3]:
+            assert x[3][key].dtype == y[3][key].dtype
+            np.testing.assert_array_equal(x[3][key], y[3][key], err_msg=key)
+        if x[4] is not None:
+            np.testing.assert_array_equal(x[4], y[4])
+
+
+@pytest.mark.parametrize("name", tasks.ALL)
+def test_bit_identical_to_composer(name):
+    fast = tasks.load(name, seed=3, time_limit=40)
+    reference = _composer_env(name, 3, time_limit=40)
+    _assert_same(_rollout(fast), _rollout(reference))
+    assert fast.substeps_batchable() and fast._batch_substeps
+
+
+def test_falls_back_for_buffered_observables_and_stays_identical():
+    def with_touch_history(env):
+        touch = env.task.hand.observables.touch
+        touch.enabled, touch.buffer_size, touch.update_interval = True, 5, 1
+        return env
+
+    fast = with_touch_history(tasks.load("relocate_apple", seed=1, time_limit=30))
+    reference = with_touch_history(_composer_env("relocate_apple", 1, time_limit=30))
+    _assert_same(_rollout(fast), _rollout(reference))
+    assert not fast.substeps_batchable()
+    assert fast.reset().observation["adroit/touch"].shape == (5, 21)
+
+
+def test_falls_back_for_substep_hooks():
+    calls = []
+    env = tasks.load("relocate_apple", seed=0, time_limit=5)
+    env.add_extra_hook("after_substep", lambda physics, random_state: calls.append(1))
+    env.reset()
+    assert not env.substeps_batchable()
+    env.step(np.zeros(30))
+    assert len(calls) == 5  # every substep seen
+
+
+def test_falls_back_for_a_task_with_substep_hooks():
+    class Pushed(tasks.Relocate):
+        def before_substep(self, physics, action, random_state):
+            self.substeps = getattr(self, "substeps", 0) + 1
+
+    task = Pushed(tasks.objects.make("apple"), config=tasks.RelocateConfig(time_limit=5))
+    env = environment.make(task, seed=0)
+    env.reset()
+    env.step(np.zeros(30))
+    assert not env.substeps_batchable() and task.substeps == 5
+
+
+def test_task_observable_with_delay_falls_back():
+    env = tasks.load("relocate_apple", seed=0, time_limit=5)
+    env.task.task_observables["palm_to_object"].delay = 2
+    env.reset()
+    assert not env.substeps_batchable()

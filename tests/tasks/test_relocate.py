@@ -1,0 +1,212 @@
+"""The relocate tasks, parameterized over every registered task (tasks.ALL)."""
+
+import unittest
+
+import numpy as np
+import pytest
+from dm_env import test_utils
+
+from synergy_suite import tasks
+from tests.conftest import eq10, hold_action, place_object
+
+
+def test_action_spec(task_env):
+    _, env = task_env
+    spec = env.action_spec()
+    assert spec.shape == (30,) and spec.dtype == np.float64
+    np.testing.assert_array_equal(spec.minimum, -1.0)
+    np.testing.assert_array_equal(spec.maximum, 1.0)
+    assert spec.name.split("\t")[0] == "adroit/A_ARTx"
+    assert spec.name.split("\t")[-1] == "adroit/A_THJ0"
+
+
+def test_observations_conform_to_spec(task_env):
+    _, env = task_env
+    spec = env.observation_spec()
+    assert {k: v.shape for k, v in spec.items()} == {
+        "adroit/joint_positions": (30,), "palm_to_object": (3,), "palm_to_target": (3,),
+        "object_to_target": (3,), "object_orientation": (4,)}
+    rng = np.random.default_rng(0)
+    timestep = env.reset()
+    for _ in range(5):
+        for name, value in timestep.observation.items():
+            spec[name].validate(value)
+            assert np.isfinite(value).all(), name
+        timestep = env.step(rng.uniform(-1, 1, 30))
+        assert isinstance(timestep.reward, float) and np.isfinite(timestep.reward)
+        assert timestep.discount == 1.0
+
+
+def test_observations_match_physics(task_env):
+    _, env = task_env
+    timestep = env.step(np.full(30, 0.3))
+    physics, task = env.physics, env.task
+    palm = physics.named.data.site_xpos["adroit/S_grasp"]
+    target = physics.named.data.site_xpos["target"]
+    obj, quat = task.prop.get_pose(physics)
+    obs = timestep.observation
+    np.testing.assert_allclose(obs["palm_to_object"], obj - palm)
+    np.testing.assert_allclose(obs["palm_to_target"], target - palm)
+    np.testing.assert_allclose(obs["object_to_target"], target - obj)
+    np.testing.assert_allclose(obs["object_orientation"], quat * np.sign(quat[0]))
+    np.testing.assert_allclose(obs["adroit/joint_positions"],
+                               physics.bind(task.hand.joints).qpos)
+
+
+class DmEnvConformanceTest(test_utils.EnvironmentTestMixin, unittest.TestCase):
+    """dm_env's own conformance checks (specs, step types, episode boundaries)."""
+
+    def make_object_under_test(self):
+        return tasks.load("relocate_apple", seed=0, time_limit=20)
+
+
+@pytest.mark.parametrize("name", tasks.ALL)
+def test_same_seed_same_trajectory(name):
+    def rollout(seed):
+        env = tasks.load(name, seed=seed, time_limit=30)
+        rng = np.random.default_rng(123)
+        timestep = env.reset()
+        out = [np.concatenate(list(timestep.observation.values()))]
+        while not timestep.last():
+            timestep = env.step(rng.uniform(-1, 1, 30))
+            out.append(np.concatenate(list(timestep.observation.values()) + [[timestep.reward]]))
+        # A second episode must be reproducible too.
+        timestep = env.reset()
+        out.append(np.concatenate(list(timestep.observation.values())))
+        return np.concatenate(out)
+
+    first, second, other = rollout(5), rollout(5), rollout(6)
+    np.testing.assert_array_equal(first, second)
+    assert not np.allclose(first, other)
+
+
+def test_reward_is_eq10_resting_and_lifted(task_env):
+    _, env = task_env
+    task = env.task
+    env.reset()
+    hold = hold_action(env)
+    timestep = env.step(hold)
+    physics = env.physics
+    assert task.prop.get_pose(physics)[0][2] < task.lift_threshold  # resting
+    expected = eq10(physics, task)
+    assert timestep.reward == pytest.approx(expected, abs=1e-12)
+    assert timestep.reward < 0  # only -r_po while resting
+
+    target = physics.named.data.site_xpos["target"].copy()
+    place_object(env, target + [0.03, 0.0, 0.0])
+    timestep = env.step(hold)
+    obj = task.prop.get_pose(physics)[0]
+    assert obj[2] > task.lift_threshold  # lifted: the indicator is on
+    expected = eq10(physics, task)
+    assert timestep.reward == pytest.approx(expected, abs=1e-12)
+    palm = physics.named.data.site_xpos["adroit/S_grasp"]
+    r_po, r_pt, r_ot = (np.linalg.norm(palm - obj), np.linalg.norm(palm - target),
+                        np.linalg.norm(obj - target))
+    assert timestep.reward == pytest.approx(-r_po + 1 - r_pt - r_ot, abs=1e-9)
+
+
+def test_lift_threshold_default_and_override():
+    env = tasks.load("relocate_apple")
+    assert env.task.lift_threshold == pytest.approx(env.task.prop.rest_height + 0.04)
+    assert tasks.load("relocate_apple", lift_threshold=0.2).task.lift_threshold == 0.2
+
+
+@pytest.mark.parametrize("steps_at_target, success", [(25, False), (26, True)])
+def test_success_counter(steps_at_target, success):
+    env = tasks.load("relocate_camera", seed=2, time_limit=40)
+    env.reset()
+    physics, task = env.physics, env.task
+    hold = hold_action(env)
+    physics.bind(task.target_site).pos = (0.1, 0.2, 0.3)
+    physics.forward()
+    flags = []
+    for step in range(40):
+        if step < steps_at_target:
+            place_object(env, (0.1, 0.2, 0.3))
+        elif step == steps_at_target:
+            place_object(env, (0.1, -0.1, 0.5))  # far from the target, falling
+        timestep = env.step(hold)
+        flags.append(task.goal_achieved(physics))
+    assert timestep.last()
+    assert flags[:steps_at_target] == [True] * steps_at_target
+    assert not any(flags[steps_at_target:])
+    assert task.goal_steps == steps_at_target
+    assert task.episode_success is success
+
+
+def test_initial_states_free_of_penetration(task_env):
+    _, env = task_env
+    task = env.task
+    positions, targets = [], []
+    for _ in range(10):
+        env.reset()
+        physics = env.physics
+        prop_geoms = set(physics.bind(task.prop.collision_geoms).element_id)
+        for contact in physics.data.contact[:physics.data.ncon]:
+            if contact.geom1 in prop_geoms or contact.geom2 in prop_geoms:
+                assert contact.dist >= 0, "object starts in penetration"
+        obj, quat = task.prop.get_pose(physics)
+        config = task.config
+        assert config.object_x_range[0] <= obj[0] <= config.object_x_range[1]
+        assert config.object_y_range[0] <= obj[1] <= config.object_y_range[1]
+        assert obj[2] == pytest.approx(task.prop.rest_height + 0.001)
+        np.testing.assert_allclose(quat[1:3], 0, atol=1e-12)  # yaw only
+        target = physics.named.data.site_xpos["target"]
+        assert np.all(target >= [-0.2, -0.2, 0.15]) and np.all(target <= [0.2, 0.2, 0.35])
+        np.testing.assert_array_equal(physics.bind(task.hand.joints).qpos, 0.0)
+        positions.append(obj.copy())
+        targets.append(target.copy())
+    assert len({tuple(p) for p in positions}) == 10 and len({tuple(t) for t in targets}) == 10
+
+
+def test_object_rests_stably_for_two_seconds(task_env):
+    _, env = task_env
+    task = env.task
+    for _ in range(2):
+        env.reset()
+        physics = env.physics
+        hold = hold_action(env)
+        start_pos, start_quat = [x.copy() for x in task.prop.get_pose(physics)]
+        for _ in range(200):  # 200 x 0.01 s
+            env.step(hold)
+        pos, quat = task.prop.get_pose(physics)
+        velocity, angular = task.prop.get_velocity(physics)
+        assert np.linalg.norm(pos - start_pos) < 0.002  # 1 mm placement clearance + contact
+        assert 2 * np.degrees(np.arccos(min(1.0, abs(quat @ start_quat)))) < 0.5
+        assert np.linalg.norm(velocity) < 1e-3 and np.linalg.norm(angular) < 1e-2
+        assert pos[2] == pytest.approx(task.prop.rest_height, abs=0.001)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_action_raises_before_physics(bad):
+    env = tasks.load("relocate_flashlight", seed=0)
+    env.reset()
+    env.step(np.zeros(30))
+    state = env.physics.get_state().copy()
+    ctrl = env.physics.data.ctrl.copy()
+    action = np.zeros(30)
+    action[[4, 17]] = bad
+    with pytest.raises(ValueError, match=r"non-finite joints action at indices \[4, 17\]"):
+        env.step(action)
+    np.testing.assert_array_equal(env.physics.get_state(), state)
+    np.testing.assert_array_equal(env.physics.data.ctrl, ctrl)
+    assert env.step(np.zeros(30)).mid()  # the episode goes on
+
+
+def test_wrong_shape_action_raises():
+    env = tasks.load("relocate_flashlight", seed=0)
+    env.reset()
+    with pytest.raises(ValueError, match=r"shape \(30,\), got \(24,\)"):
+        env.step(np.zeros(24))
+
+
+def test_actions_are_clipped_and_mapped_to_control_ranges():
+    env = tasks.load("relocate_apple", seed=0)
+    env.reset()
+    ranges = env.task.hand.control_ranges(env.physics)
+    env.step(np.full(30, 5.0))
+    np.testing.assert_allclose(env.physics.data.ctrl, ranges[:, 1])
+    env.step(-np.ones(30))
+    np.testing.assert_allclose(env.physics.data.ctrl, ranges[:, 0])
+    env.step(np.zeros(30))
+    np.testing.assert_allclose(env.physics.data.ctrl, ranges.mean(axis=1))
