@@ -154,7 +154,7 @@ class AdroitHand(composer.Robot):
 
     def set_control(self, physics, control: np.ndarray):
         """Write the 30 actuator controls (DAPG order) into physics."""
-        physics.data.ctrl[self._ctrl_index] = control
+        physics.data.ptr.ctrl[self._ctrl_index] = control  # raw MjData: no wrapper cost
 
     def go_home(self, physics):
         """DAPG's initial pose: every joint at 0, at rest, held there.
@@ -172,10 +172,10 @@ class AdroitHand(composer.Robot):
 
     def joint_positions(self, physics) -> np.ndarray:
         """qpos of the 30 joints, in actuator order."""
-        return physics.data.qpos[self._qpos_index]
+        return physics.data.ptr.qpos[self._qpos_index]
 
     def joint_velocities(self, physics) -> np.ndarray:
-        return physics.data.qvel[self._qvel_index]
+        return physics.data.ptr.qvel[self._qvel_index]
 
     @property
     def mjcf_model(self):

@@ -98,14 +98,14 @@ class BatchedSubstepEnvironment(composer.Environment):
         (step2, (step1, step2) x (n-1), step1) is composer's per-substep
         sequence (step2, step1) x n, regrouped; kinematics end up to date.
         """
-        model, data = self._model_ptr, self._data_ptr
-        warnings_before = self._warnings.copy()
+        model, data, warnings = self._model_ptr, self._data_ptr, self._warnings
+        before = warnings.tobytes()  # bytes compare: 10x cheaper than array_equal
         mujoco.mj_step2(model, data)
         if self._n_sub_steps > 1:
             mujoco.mj_step(model, data, self._n_sub_steps - 1)
         mujoco.mj_step1(model, data)
-        if not np.array_equal(self._warnings, warnings_before):
-            new = self._warnings > warnings_before
+        if warnings.tobytes() != before:
+            new = warnings > np.frombuffer(before, dtype=warnings.dtype)
             names = np.compress(new, list(mujoco.mjtWarning.__members__))
             raise control.PhysicsError(
                 f"Physics state is invalid. Warning(s) raised: {', '.join(names)}")

@@ -112,6 +112,7 @@ class Relocate(composer.Task):
                            physics_timestep=PHYSICS_TIMESTEP)
         self._steps = 0
         self._goal_steps = 0
+        self._arrays_owner = None
 
     # ---- structure -------------------------------------------------------------
     @property
@@ -164,20 +165,33 @@ class Relocate(composer.Task):
             self._action_space_name, ranges, [a.full_identifier for a in self._hand.actuators],
             **self._action_space_kwargs)
 
+    def _arrays(self, physics):
+        """MuJoCo's own (site_xpos, xpos, xquat) arrays of this physics.
+
+        Read several times per step: the raw arrays, kept per MjData, skip
+        dm_control's wrapper (half the cost of each read). Any other physics
+        handed in gets its own arrays.
+        """
+        data = physics.data.ptr
+        if data is not self._arrays_owner:
+            self._arrays_owner = data
+            self._cached_arrays = (data.site_xpos, data.xpos, data.xquat)
+        return self._cached_arrays
+
     def _palm_to_object(self, physics):
-        data = physics.data
-        return data.xpos[self._object_body_id] - data.site_xpos[self._palm_id]
+        site_xpos, xpos, _ = self._arrays(physics)
+        return xpos[self._object_body_id] - site_xpos[self._palm_id]
 
     def _palm_to_target(self, physics):
-        data = physics.data
-        return data.site_xpos[self._target_id] - data.site_xpos[self._palm_id]
+        site_xpos, _, _ = self._arrays(physics)
+        return site_xpos[self._target_id] - site_xpos[self._palm_id]
 
     def _object_to_target(self, physics):
-        data = physics.data
-        return data.site_xpos[self._target_id] - data.xpos[self._object_body_id]
+        site_xpos, xpos, _ = self._arrays(physics)
+        return site_xpos[self._target_id] - xpos[self._object_body_id]
 
     def _object_quat(self, physics):
-        quat = physics.data.xquat[self._object_body_id].copy()
+        quat = self._arrays(physics)[2][self._object_body_id].copy()
         return quat if quat[0] >= 0 else -quat  # one sign per rotation
 
     # ---- episode ----------------------------------------------------------------
@@ -203,10 +217,9 @@ class Relocate(composer.Task):
 
     def _positions(self, physics):
         """Palm, object and target positions as lists (fast scalar math)."""
-        data = physics.data
-        return (data.site_xpos[self._palm_id].tolist(),
-                data.xpos[self._object_body_id].tolist(),
-                data.site_xpos[self._target_id].tolist())
+        site_xpos, xpos, _ = self._arrays(physics)
+        return (site_xpos[self._palm_id].tolist(), xpos[self._object_body_id].tolist(),
+                site_xpos[self._target_id].tolist())
 
     def get_reward(self, physics):
         """Eq. 10: -r_po + (1 - r_pt - r_ot) * I(o_z > lambda_th)."""
@@ -225,8 +238,10 @@ class Relocate(composer.Task):
     # ---- success ------------------------------------------------------------------
     def goal_achieved(self, physics) -> bool:
         """This step's flag: the object is within success_distance of the target."""
-        _, obj, target = self._positions(physics)
-        return math.dist(obj, target) < self._config.success_distance
+        site_xpos, xpos, _ = self._arrays(physics)
+        return (math.dist(xpos[self._object_body_id].tolist(),
+                          site_xpos[self._target_id].tolist())
+                < self._config.success_distance)
 
     @property
     def steps(self) -> int:

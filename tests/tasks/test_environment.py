@@ -94,3 +94,16 @@ def test_task_observable_with_delay_falls_back():
     env.task.task_observables["palm_to_object"].delay = 2
     env.reset()
     assert not env.substeps_batchable()
+
+
+def test_divergent_physics_ends_the_episode_like_composer():
+    results = []
+    for env in (tasks.load("relocate_apple", seed=0), _composer_env("relocate_apple", 0)):
+        env.reset()
+        env.step(np.zeros(30))
+        env.physics.data.qvel[0] = np.nan  # MuJoCo warns (bad qvel) and resets itself
+        timestep = env.step(np.zeros(30))
+        results.append((timestep.step_type, timestep.reward, timestep.discount))
+        assert env.step(np.zeros(30)).first()  # a fresh episode follows
+    assert results[0] == results[1]
+    assert results[0][0].last() and results[0][1:] == (0.0, 0.0)
