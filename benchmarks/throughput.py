@@ -44,7 +44,14 @@ def _time_env(env, initial_seeds, actions):
     return elapsed, states
 
 
+def _physics_state(model, data):
+    state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_PHYSICS))
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_PHYSICS)
+    return state
+
+
 def _time_raw(model, states, controls, n_sub_steps):
+    """Seconds of bare mj_step over the same controls from the same states."""
     data = mujoco.MjData(model)
     elapsed = 0.0
     for state, episode_controls in zip(states, controls):
@@ -95,7 +102,7 @@ def measure_gymnasium(episodes, repeats, seed=0, steps=200):
         elapsed, states, controls = 0.0, [], []
         for e in range(episodes):
             env.reset(seed=seed + e)
-            states.append(np.concatenate([base.data.qpos, base.data.qvel]))
+            states.append(_physics_state(model, base.data))
             episode_controls = []
             start = time.perf_counter()
             for action in actions[e]:
@@ -103,17 +110,7 @@ def measure_gymnasium(episodes, repeats, seed=0, steps=200):
                 episode_controls.append(base.data.ctrl.copy())
             elapsed += time.perf_counter() - start
             controls.append(episode_controls)
-        data = mujoco.MjData(model)
-        raw = 0.0
-        for state, episode_controls in zip(states, controls):
-            mujoco.mj_resetData(model, data)
-            data.qpos[:], data.qvel[:] = state[:model.nq], state[model.nq:]
-            mujoco.mj_forward(model, data)
-            start = time.perf_counter()
-            for ctrl in episode_controls:
-                data.ctrl[:] = ctrl
-                mujoco.mj_step(model, data, n_sub)
-            raw += time.perf_counter() - start
+        raw = _time_raw(model, states, controls, n_sub)
         env_best, raw_best = min(env_best, elapsed), min(raw_best, raw)
     env.close()
     return episodes * steps / env_best, episodes * steps / raw_best

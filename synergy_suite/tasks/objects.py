@@ -24,7 +24,7 @@ from synergy_suite.tasks import props
 class ObjectSpec:
     """What a paper object is: its real size, the hand scale factor and mass."""
     name: str
-    real_size_m: Tuple[float, float, float]  # x, y, z before scaling
+    real_size_m: Tuple[float, float, float]  # x, y, z extents before scaling
     scale: float  # factor applied for the ADROIT hand
     mass_kg: float  # of the scaled object
     note: str
@@ -124,13 +124,13 @@ def _hammer():
 
 SPECS: Dict[str, ObjectSpec] = {
     s.name: s for s in (
-        ObjectSpec("apple", (0.08, 0.08, 0.074), 1.0, 0.20,
+        ObjectSpec("apple", (0.08, 0.08, 0.069), 1.0, 0.20,
                    "8 cm across, flat-bottomed; one convex part"),
-        ObjectSpec("banana", (0.19, 0.08, 0.027), 1.0, 0.12,
+        ObjectSpec("banana", (0.19, 0.06, 0.026), 1.0, 0.12,
                    "19 cm long along the curve; six convex segments"),
-        ObjectSpec("flashlight", (0.19, 0.042, 0.042), 1.2, 0.18,
+        ObjectSpec("flashlight", (0.19, 0.04, 0.04), 1.2, 0.18,
                    "19 cm long, 2.8 cm body; octagonal head; two parts"),
-        ObjectSpec("camera", (0.11, 0.08, 0.065), 1.0, 0.35,
+        ObjectSpec("camera", (0.11, 0.075, 0.065), 1.0, 0.35,
                    "compact camera body with lens and grip; three parts"),
         ObjectSpec("lightbulb", (0.06, 0.06, 0.102), 1.2, 0.06,
                    "E27 bulb, 6 cm glass, standing on its base; three parts"),

@@ -142,6 +142,9 @@ def test_paper_objects_have_real_world_sizes(name, longest, low, high):
     axis = "xyz".index(longest)
     assert low <= prop.extents[axis] <= high
     assert prop.extents[axis] == pytest.approx(prop.extents.max())
+    spec = objects.SPECS[name]  # the documented size is the modelled one
+    np.testing.assert_allclose(prop.extents, np.array(spec.real_size_m) * spec.scale,
+                               rtol=0.08)
 
 
 def test_paper_objects_mass_parts_and_graspable_width():
