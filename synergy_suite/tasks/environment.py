@@ -131,7 +131,8 @@ class BatchedSubstepEnvironment(composer.Environment):
             reward = self._task.get_reward(physics)
             discount = self._task.get_discount(physics)
             terminating = (self._task.should_terminate_episode(physics)
-                           or self._physics.time() >= self._time_limit)
+                           or (self._time_limit != math.inf
+                               and self._physics.time() >= self._time_limit))
         observation = self._observe()
         if terminating:
             self._reset_next_step = True
