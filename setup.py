@@ -26,12 +26,14 @@ setup(
         "mujoco>=3.2.7,<5",
         "numpy>=1.24,<3",
         "optax>=0.2,<0.3",
-        "scipy>=1.10,<2",  # trimesh's convex hulls
+        "matplotlib>=3.7,<4",  # learning curves
+        "scipy>=1.10,<2",  # trimesh's convex hulls, GAE's linear filter
+        "tensorboardX>=2.6,<3",  # TensorBoard event files without TensorFlow
         "tqdm>=4.60,<5",
         "trimesh>=4.0,<6",
     ],
     extras_require={
-        "test": ["pytest>=7.4,<10", "pytest-xdist>=3.3,<4"],
+        "test": ["pytest>=7.4,<10", "pytest-xdist>=3.3,<4", "ray>=2.9,<3"],
         "ray": ["ray>=2.9,<3"],
     },
 )

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 from absl import app, flags
 
-from synergy_suite import tasks
+from synergy_suite import fileio, tasks
 
 _TASKS = flags.DEFINE_list("tasks", list(tasks.ALL), "Tasks to measure.")
 _EPISODES = flags.DEFINE_integer("episodes", 3, "Episodes per measurement.")
@@ -161,10 +161,7 @@ def main(argv):
                 f"Machine: {_machine()}  \n"
                 f"Date: {time.strftime('%Y-%m-%d %H:%M %Z')}\n\n```\n"
                 + "\n".join(lines) + "\n```\n")
-        tmp = _OUT.value + ".tmp"
-        with open(tmp, "w") as f:
-            f.write(text)
-        os.replace(tmp, _OUT.value)
+        fileio.atomic_write(_OUT.value, text.encode())
 
 
 if __name__ == "__main__":

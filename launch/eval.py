@@ -4,14 +4,20 @@
     python launch/eval.py --task=all --policy=home --episodes=10
     python launch/eval.py --task=relocate_apple --video=apple.mp4
 
+    python launch/eval.py --checkpoint=runs/relocate_apple_joints_seed0/checkpoint.pkl
+
 Policies: `random` (uniform actions), `zero` (the all-zeros action, which
-commands every actuator's mid-range) and `home` (holds the start pose).
-Trained checkpoints arrive with the NPG agent.
+commands every actuator's mid-range) and `home` (holds the start pose); or a
+trained NPG checkpoint (its deterministic mean policy, on its own task).
 """
+
+import os
 
 from absl import app, flags
 
+import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import evaluation, tasks
+from synergy_suite.agents.npg import acting
 
 _TASK = flags.DEFINE_string("task", "relocate_flashlight",
                             f"Task name, or 'all'. Known: {', '.join(tasks.ALL)}.")
@@ -23,6 +29,8 @@ _VIDEO = flags.DEFINE_string("video", None, "Write the first episode(s) to this 
                              "(offscreen: MUJOCO_GL=egl, the default, or osmesa).")
 _VIDEO_EPISODES = flags.DEFINE_integer("video_episodes", 1, "Episodes in the video.")
 _CAMERA = flags.DEFINE_string("camera", "fixed", "Camera: fixed, front or side.")
+_CHECKPOINT = flags.DEFINE_string("checkpoint", None, "An NPG checkpoint.pkl (or its "
+                                  "workdir): evaluates its mean policy on its task.")
 
 
 def _policy(name, env, seed):
@@ -37,8 +45,33 @@ def _policy(name, env, seed):
         task.action_space.from_control(task.hand.home_control(env.physics)))
 
 
+def _checkpoint_policy(path):
+    """(task, action space, time limit, policy) of a training checkpoint."""
+    from synergy_suite.agents.npg import training  # reads the pickle; no JAX needed
+
+    if os.path.isdir(path):
+        path = os.path.join(path, training.CHECKPOINT_NAME)
+    try:
+        state = training.load_checkpoint(path)
+    except (FileNotFoundError, training.CheckpointError) as e:
+        raise app.UsageError(str(e)) from e
+    config = state["config"]
+    policy = acting.NumpyPolicy(state["policy"])
+    act = lambda timestep: policy.mean(acting.flatten_observation(timestep.observation))
+    return config["task"], config["action_space"], config["time_limit"], act
+
+
 def main(argv):
     del argv
+    if _CHECKPOINT.value:
+        task, action_space, time_limit, policy = _checkpoint_policy(_CHECKPOINT.value)
+        env = tasks.load(task, seed=_SEED.value, time_limit=time_limit,
+                         action_space=action_space)
+        result = evaluation.evaluate(env, policy, _EPISODES.value, video_path=_VIDEO.value,
+                                     video_episodes=_VIDEO_EPISODES.value,
+                                     camera=_CAMERA.value)
+        print(f"{task}  policy={_CHECKPOINT.value}  {result.summary()}", flush=True)
+        return
     names = tasks.ALL if _TASK.value == "all" else [_TASK.value]
     for name in names:
         try:

@@ -3,15 +3,13 @@
     python launch/render_objects.py --out=results/objects.png
 """
 
-import os
-
 import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loads
 import numpy as np
 from absl import app, flags
 from dm_control.mujoco import engine
 from PIL import Image, ImageDraw
 
-from synergy_suite import tasks
+from synergy_suite import fileio, tasks
 from synergy_suite.tasks import objects
 
 _OUT = flags.DEFINE_string("out", "results/objects.png", "Output PNG.")
@@ -40,10 +38,8 @@ def main(argv):
         ImageDraw.Draw(tile).text(
             (8, 8), f"{name}  x{spec.scale:g}  {spec.mass_kg:g} kg", fill=(0, 0, 0))
         grid.paste(tile, ((i % 3) * size, (i // 3) * size))
-    os.makedirs(os.path.dirname(os.path.abspath(_OUT.value)), exist_ok=True)
-    tmp = _OUT.value + ".tmp"
-    grid.save(tmp, format="PNG", optimize=True)
-    os.replace(tmp, _OUT.value)
+    with fileio.atomic_output(_OUT.value) as tmp:
+        grid.save(tmp, format="PNG", optimize=True)
     print(f"wrote {_OUT.value}")
 
 

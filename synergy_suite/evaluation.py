@@ -6,13 +6,13 @@ baseline is judged by the same rule.
 """
 
 import dataclasses
-import os
-import tempfile
 from typing import Callable, List, Optional
 
 import dm_env
 import numpy as np
 from tqdm import tqdm
+
+from synergy_suite.fileio import atomic_output
 
 Policy = Callable[[dm_env.TimeStep], np.ndarray]
 
@@ -81,23 +81,13 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
 
 
 def write_video(path: str, frames, fps: int):
-    """An mp4 written to a temporary name and renamed: no half-written files."""
+    """An mp4, written atomically: no half-written files."""
     import imageio.v2 as imageio
 
     if not frames:
         raise ValueError("no frames to write")
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".mp4")
-    os.close(fd)
-    try:
-        with imageio.get_writer(tmp, fps=fps, codec="libx264", quality=7,
+    with atomic_output(path) as tmp:
+        with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7,
                                 macro_block_size=8) as writer:
             for frame in frames:
                 writer.append_data(frame)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; a video is for sharing
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

@@ -11,13 +11,14 @@ import dataclasses
 import hashlib
 import os
 import pathlib
-import tempfile
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
 import trimesh
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
+
+from synergy_suite import fileio
 
 CACHE_FORMAT_VERSION = 1
 # Objects the ADROIT hand could plausibly pick up: anything outside this range
@@ -337,17 +338,10 @@ def _load_cached_parts(cache_file: pathlib.Path):
 
 def _save_parts(cache_file: pathlib.Path, parts):
     """Atomic write: a crash leaves either no file or a complete one."""
-    cache_file.parent.mkdir(parents=True, exist_ok=True)
     arrays = {"format_version": CACHE_FORMAT_VERSION, "num_parts": len(parts)}
     for i, part in enumerate(parts):
         arrays[f"v{i}"] = np.asarray(part.vertices, np.float64)
         arrays[f"f{i}"] = np.asarray(part.faces, np.int64)
-    fd, tmp = tempfile.mkstemp(dir=cache_file.parent, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
+    with fileio.atomic_output(cache_file) as tmp:
+        with open(tmp, "wb") as f:
             np.savez(f, **arrays)
-        os.replace(tmp, cache_file)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

@@ -1,0 +1,87 @@
+"""Train an NPG policy on a relocate task.
+
+    python launch/train.py --task=relocate_flashlight
+    python launch/train.py --task=relocate_apple --preset=paper --num_actors=16
+    python launch/train.py --executor=ray --ray_address=auto --num_actors=64
+
+Re-running with the same --workdir resumes from its last checkpoint.
+Flags -> TrainConfig -> environment factory -> executor (actors) -> learner ->
+training loop (checkpoints, CSV, TensorBoard, learning-curve PNG).
+"""
+
+import dataclasses
+import os
+
+from absl import app, flags
+
+import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
+from synergy_suite import tasks
+from synergy_suite.agents import executors
+from synergy_suite.agents.npg import builder, config as config_lib, training
+
+_PRESET = flags.DEFINE_enum("preset", "default", list(config_lib.PRESETS),
+                            "default: sized for ~1 hour on 2 cores; paper: 5000 iterations "
+                            "x 200 episodes x horizon 1000. Explicit flags override it.")
+_TASK = flags.DEFINE_string("task", "relocate_flashlight", f"One of {', '.join(tasks.ALL)}.")
+_ACTION_SPACE = flags.DEFINE_string("action_space", "joints", "Action space of the task.")
+_SEED = flags.DEFINE_integer("seed", 0, "Seed of everything in the run.")
+_ITERATIONS = flags.DEFINE_integer("iterations", None, "NPG iterations (preset).")
+_EPISODES = flags.DEFINE_integer("episodes_per_iteration", None, "Episodes per iteration.")
+_TIME_LIMIT = flags.DEFINE_integer("time_limit", None, "Control steps per episode.")
+_NUM_ACTORS = flags.DEFINE_integer("num_actors", 2, "Actor processes (or Ray actors).")
+_EXECUTOR = flags.DEFINE_enum("executor", "process", ["local", "process", "ray"],
+                              "Where actors run.")
+_RAY_ADDRESS = flags.DEFINE_string("ray_address", "", "Ray cluster address ('' = local).")
+_WORKDIR = flags.DEFINE_string("workdir", None, "Checkpoints and logs "
+                               "(default: runs/<task>_<action_space>_seed<seed>).")
+_EVAL_EVERY = flags.DEFINE_integer("eval_every", 25, "Evaluate every N iterations.")
+_EVAL_EPISODES = flags.DEFINE_integer("eval_episodes", 100, "Episodes per evaluation.")
+_CHECKPOINT_EVERY = flags.DEFINE_integer("checkpoint_every", 5, "Checkpoint every N.")
+_STEP_SIZE = flags.DEFINE_float("step_size", 0.05, "NPG normalized step size (delta).")
+
+
+def config_from_flags() -> config_lib.TrainConfig:
+    preset = config_lib.PRESETS[_PRESET.value]
+    pick = lambda flag, key: flag.value if flag.value is not None else preset[key]
+    return config_lib.TrainConfig(
+        task=_TASK.value, action_space=_ACTION_SPACE.value, seed=_SEED.value,
+        iterations=pick(_ITERATIONS, "iterations"),
+        episodes_per_iteration=pick(_EPISODES, "episodes_per_iteration"),
+        time_limit=pick(_TIME_LIMIT, "time_limit"), num_actors=_NUM_ACTORS.value,
+        executor=_EXECUTOR.value, ray_address=_RAY_ADDRESS.value,
+        eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
+        checkpoint_every=_CHECKPOINT_EVERY.value,
+        npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value))
+
+
+def main(argv):
+    del argv
+    try:
+        config = config_from_flags()
+        tasks.build_task(config.task, action_space=config.action_space)  # validates names
+    except (ValueError, TypeError) as e:
+        raise app.UsageError(str(e)) from e
+    workdir = _WORKDIR.value or os.path.join(
+        "runs", f"{config.task}_{config.action_space}_seed{config.seed}")
+    env_factory = builder.make_env_factory(config)
+    executor = executors.make(config.executor, env_factory, config.num_actors,
+                              config.ray_address)
+    try:
+        loop = training.TrainingLoop(config, workdir, env_factory, executor)
+    except training.CheckpointError as e:
+        executor.close()
+        raise app.UsageError(str(e)) from e
+    try:
+        history = loop.run()
+    finally:
+        loop.close()
+    last = history[-1]
+    print(f"{config.task}: iteration {last['iteration']}, {int(last['env_steps'])} steps, "
+          f"eval success {100 * last['eval_success_rate']:.1f} %, "
+          f"eval return {last['eval_return']:.2f}")
+    print(f"workdir: {workdir} (checkpoint.pkl, progress.csv, tensorboard/, "
+          f"learning_curve.png)")
+
+
+if __name__ == "__main__":
+    app.run(main)

@@ -1,0 +1,34 @@
+"""Builds the pieces of an NPG run from a TrainConfig."""
+
+import dataclasses
+
+from synergy_suite.agents.npg import acting
+from synergy_suite.agents.npg.config import TrainConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskFactory:
+    """Picklable recipe for a registered task's environment (one per actor)."""
+    task: str
+    time_limit: int
+    action_space: str = "joints"
+
+    def __call__(self):
+        from synergy_suite import tasks  # imported in the worker, not at pickling
+        return tasks.load(self.task, time_limit=self.time_limit,
+                          action_space=self.action_space)
+
+
+def make_env_factory(config: TrainConfig):
+    return TaskFactory(config.task, config.time_limit, config.action_space)
+
+
+def environment_shapes(env):
+    """(observation size, action size) of a dm_env environment."""
+    return acting.observation_size(env.observation_spec()), int(env.action_spec().shape[0])
+
+
+def make_learner(config: TrainConfig, obs_dim: int, action_dim: int):
+    from synergy_suite.agents.npg import learning  # JAX: the learner side only
+    return learning.NPGLearner(obs_dim, action_dim, config.time_limit, config.npg,
+                               config.seed)

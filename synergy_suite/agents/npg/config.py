@@ -1,0 +1,71 @@
+"""NPG hyper-parameters (mjrl's recipe, the paper's policy size) and presets."""
+
+import dataclasses
+from typing import Tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class NPGConfig:
+    """The learning algorithm. Defaults follow mjrl's NPG as used by DAPG."""
+    policy_hidden: Tuple[int, ...] = (64, 64)  # tanh (the paper)
+    init_log_std: float = 0.0
+    min_log_std: float = -3.0
+    last_layer_scale: float = 1e-2
+    value_hidden: Tuple[int, ...] = (128, 128)  # ReLU, as mjrl's baseline
+    value_learning_rate: float = 1e-3
+    value_batch_size: int = 64
+    value_epochs: int = 2
+    discount: float = 0.995
+    gae_lambda: float = 0.97
+    step_size: float = 0.05  # delta, the KL radius of Eq. 8
+    cg_iterations: int = 10
+    cg_damping: float = 1e-4
+    cg_tolerance: float = 1e-10
+    observation_clip: float = 10.0  # after normalization
+
+    def __post_init__(self):
+        if not self.step_size > 0:
+            raise ValueError(f"step_size must be positive, got {self.step_size}")
+        if not 0 < self.discount <= 1 or not 0 <= self.gae_lambda <= 1:
+            raise ValueError("discount must be in (0, 1] and gae_lambda in [0, 1]")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """One training run: what to train on and for how long."""
+    task: str = "relocate_flashlight"
+    action_space: str = "joints"
+    seed: int = 0
+    iterations: int = 400
+    episodes_per_iteration: int = 40
+    time_limit: int = 200
+    num_actors: int = 2
+    executor: str = "process"  # local | process | ray
+    ray_address: str = ""
+    eval_every: int = 25
+    eval_episodes: int = 100
+    checkpoint_every: int = 5
+    npg: NPGConfig = NPGConfig()
+
+    def __post_init__(self):
+        for name in ("iterations", "episodes_per_iteration", "time_limit", "num_actors",
+                     "eval_every", "eval_episodes", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.executor not in ("local", "process", "ray"):
+            raise ValueError(f"executor must be local, process or ray, got {self.executor!r}")
+
+    def resumable_with(self, other: "TrainConfig"):
+        """Fields that must match to continue a run (iterations may grow)."""
+        mine, theirs = dataclasses.asdict(self), dataclasses.asdict(other)
+        ignored = {"iterations", "num_actors", "executor", "ray_address", "eval_every",
+                   "eval_episodes", "checkpoint_every"}
+        return {k: (mine[k], theirs[k]) for k in mine
+                if k not in ignored and mine[k] != theirs[k]}
+
+
+# The paper's budget (section 2.4.2) and one sized for a 2-core machine in an hour.
+PRESETS = {
+    "paper": dict(iterations=5000, episodes_per_iteration=200, time_limit=1000),
+    "default": dict(iterations=400, episodes_per_iteration=40, time_limit=200),
+}

@@ -1,0 +1,267 @@
+"""The NPG training loop: sample, update, evaluate, log, checkpoint, resume.
+
+Every random choice derives from (seed, iteration): episode seeds come from
+`acting.episode_seeds`, the learner's own key lives in its checkpointed state.
+So a run interrupted and resumed from its last checkpoint computes the same
+numbers as one that never stopped.
+"""
+
+import csv
+import dataclasses
+import io
+import os
+import pickle
+import time
+from typing import Any, Callable, Dict, List, Optional
+
+import numpy as np
+from absl import logging
+from tqdm import tqdm
+
+from synergy_suite.agents import executors as executors_lib
+from synergy_suite.fileio import atomic_write
+from synergy_suite.agents.npg import acting, builder
+from synergy_suite.agents.npg.config import NPGConfig, TrainConfig
+
+CHECKPOINT_VERSION = 1
+CHECKPOINT_NAME = "checkpoint.pkl"
+_EVAL_SALT = 7_919  # separates evaluation seeds from training seeds
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that cannot be used; it is left untouched."""
+
+
+def config_from_dict(d: Dict[str, Any]) -> TrainConfig:
+    d = dict(d)
+    npg = dict(d.pop("npg"))
+    for key in ("policy_hidden", "value_hidden"):
+        npg[key] = tuple(npg[key])
+    return TrainConfig(npg=NPGConfig(**npg), **d)
+
+
+def save_checkpoint(path: str, state: Dict[str, Any]):
+    atomic_write(path, pickle.dumps(dict(state, format_version=CHECKPOINT_VERSION),
+                                    protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def load_checkpoint(path: str) -> Dict[str, Any]:
+    """A checkpoint's contents, or a CheckpointError naming what is wrong."""
+    try:
+        with open(path, "rb") as f:
+            state = pickle.load(f)
+    except FileNotFoundError:
+        raise
+    except Exception as e:  # truncated, foreign or garbled file
+        raise CheckpointError(
+            f"{path} is not a readable checkpoint ({type(e).__name__}: {e}). It was left "
+            "as is: move it away to start over, or use another --workdir.") from e
+    if not isinstance(state, dict) or state.get("format_version") != CHECKPOINT_VERSION:
+        version = state.get("format_version") if isinstance(state, dict) else None
+        raise CheckpointError(f"{path} has checkpoint format {version!r}; this release "
+                              f"reads format {CHECKPOINT_VERSION}")
+    missing = {"config", "iteration", "learner", "history", "policy"} - set(state)
+    if missing:
+        raise CheckpointError(f"{path} lacks {sorted(missing)}")
+    return state
+
+
+def evaluate_snapshot(executor, snapshot, config: TrainConfig, iteration: int):
+    """Deterministic (mean) policy on `eval_episodes` seeded episodes."""
+    seeds = acting.episode_seeds(config.seed + _EVAL_SALT, iteration, config.eval_episodes)
+    episodes = executor.collect(snapshot, seeds, deterministic=True)
+    return (float(np.mean([e.success for e in episodes])),
+            float(np.mean([e.episode_return for e in episodes])))
+
+
+class TrainingLoop:
+    """Runs (or resumes) one training run in `workdir`."""
+
+    def __init__(self, config: TrainConfig, workdir: str,
+                 env_factory: Optional[Callable] = None,
+                 executor: Optional[executors_lib.Executor] = None,
+                 progress: bool = True):
+        self._config, self._workdir, self._progress = config, workdir, progress
+        self._env_factory = env_factory or builder.make_env_factory(config)
+        env = self._env_factory()
+        self._obs_dim, self._action_dim = builder.environment_shapes(env)
+        self._learner = builder.make_learner(config, self._obs_dim, self._action_dim)
+        self._executor = executor or executors_lib.make(
+            config.executor, self._env_factory, config.num_actors, config.ray_address)
+        self._history: List[Dict[str, float]] = []
+        self._iteration = 0
+        self._checkpoint_path = os.path.join(workdir, CHECKPOINT_NAME)
+        self._restore_if_present()
+
+    @property
+    def learner(self):
+        return self._learner
+
+    @property
+    def history(self) -> List[Dict[str, float]]:
+        return self._history
+
+    @property
+    def iteration(self) -> int:
+        return self._iteration
+
+    def _restore_if_present(self):
+        if not os.path.exists(self._checkpoint_path):
+            return
+        state = load_checkpoint(self._checkpoint_path)
+        saved = config_from_dict(state["config"])
+        diff = saved.resumable_with(self._config)
+        if diff:
+            details = ", ".join(f"{k}: checkpoint {a!r} vs now {b!r}" for k, (a, b) in diff.items())
+            raise CheckpointError(f"{self._checkpoint_path} belongs to a different run "
+                                  f"({details}); use another --workdir to start a new one")
+        try:
+            self._learner.restore(state["learner"])
+        except ValueError as e:
+            raise CheckpointError(f"{self._checkpoint_path}: {e}") from e
+        self._iteration, self._history = int(state["iteration"]), list(state["history"])
+        self._write_csv()  # drop rows logged after the checkpoint: they are redone
+        logging.info("resumed %s at iteration %d", self._workdir, self._iteration)
+
+    def checkpoint(self):
+        save_checkpoint(self._checkpoint_path, {
+            "config": dataclasses.asdict(self._config), "iteration": self._iteration,
+            "learner": self._learner.save(), "history": self._history,
+            "policy": self._learner.get_variables(["policy"])[0],
+            "shapes": (self._obs_dim, self._action_dim)})
+
+    def run(self, stop_after: Optional[int] = None) -> List[Dict[str, float]]:
+        """Train to config.iterations (or stop early after `stop_after` iterations,
+        without a final checkpoint, as a crash would)."""
+        config = self._config
+        writer = self._tensorboard()
+        bar = tqdm(total=config.iterations, initial=self._iteration, desc=config.task,
+                   unit="it", disable=not self._progress, dynamic_ncols=True)
+        steps = self._history[-1]["env_steps"] if self._history else 0
+        done = 0
+        try:
+            while self._iteration < config.iterations:
+                row = self._one_iteration(steps)
+                steps = row["env_steps"]
+                self._history.append(row)
+                self._append_csv(row)
+                if writer is not None:
+                    for key, value in row.items():
+                        if key != "iteration" and np.isfinite(value):
+                            writer.add_scalar(key, value, global_step=int(steps))
+                bar.update(1)
+                bar.set_postfix(ret=f"{row['mean_return']:.1f}",
+                                success=f"{100 * row['success_rate']:.0f}%",
+                                sps=f"{row['steps_per_second']:.0f}")
+                done += 1
+                if stop_after is not None and done >= stop_after:
+                    return self._history
+                if (self._iteration % config.checkpoint_every == 0
+                        or self._iteration == config.iterations):
+                    self.checkpoint()
+        finally:
+            bar.close()
+            if writer is not None:
+                writer.close()
+        self.plot()
+        return self._history
+
+    def _one_iteration(self, steps_before):
+        config = self._config
+        seeds = acting.episode_seeds(config.seed, self._iteration,
+                                     config.episodes_per_iteration)
+        snapshot = self._learner.get_variables(["policy"])[0]
+        start = time.perf_counter()
+        episodes = self._executor.collect(snapshot, seeds)
+        sample_time = time.perf_counter() - start
+        metrics = self._learner.step(episodes)
+        self._iteration += 1
+        batch_steps = sum(e.length for e in episodes)
+        row = {
+            "iteration": self._iteration,
+            "env_steps": steps_before + batch_steps,
+            "mean_return": float(np.mean([e.episode_return for e in episodes])),
+            "success_rate": float(np.mean([e.success for e in episodes])),
+            "steps_per_second": batch_steps / max(sample_time, 1e-9),
+            "time_sampling": sample_time,
+            "eval_success_rate": float("nan"),
+            "eval_return": float("nan"),
+            **metrics,
+        }
+        if self._iteration % config.eval_every == 0 or self._iteration == config.iterations:
+            row["eval_success_rate"], row["eval_return"] = evaluate_snapshot(
+                self._executor, self._learner.get_variables(["policy"])[0], config,
+                self._iteration)
+        return row
+
+    # ---- logs ------------------------------------------------------------------------
+    def _tensorboard(self):
+        try:
+            from tensorboardX import SummaryWriter
+        except ImportError:
+            logging.warning("tensorboardX is not installed: no TensorBoard events")
+            return None
+        return SummaryWriter(os.path.join(self._workdir, "tensorboard"))
+
+    @property
+    def csv_path(self):
+        return os.path.join(self._workdir, "progress.csv")
+
+    def _write_csv(self):
+        if not self._history:
+            if os.path.exists(self.csv_path):
+                os.unlink(self.csv_path)
+            return
+        out = io.StringIO()
+        writer = csv.DictWriter(out, fieldnames=list(self._history[0]))
+        writer.writeheader()
+        writer.writerows(self._history)
+        atomic_write(self.csv_path, out.getvalue().encode())
+
+    def _append_csv(self, row):
+        new = not os.path.exists(self.csv_path)
+        os.makedirs(self._workdir, exist_ok=True)
+        with open(self.csv_path, "a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+
+    def plot(self, path: Optional[str] = None) -> str:
+        """Learning curves (return and success against environment steps) as PNG."""
+        return plot_history(self._history, path or os.path.join(self._workdir,
+                                                                 "learning_curve.png"),
+                            title=f"NPG on {self._config.task} ({self._config.action_space})")
+
+    def close(self):
+        self._executor.close()
+
+
+def plot_history(history, path: str, title: str = "") -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = np.array([r["env_steps"] for r in history], float)
+    fig, (ax_return, ax_success) = plt.subplots(1, 2, figsize=(11, 4))
+    ax_return.plot(steps, [r["mean_return"] for r in history], label="sampled (stochastic)")
+    evaluated = [(r["env_steps"], r["eval_return"], r["eval_success_rate"]) for r in history
+                 if np.isfinite(r.get("eval_return", np.nan))]
+    if evaluated:
+        e_steps, e_return, e_success = map(np.array, zip(*evaluated))
+        ax_return.plot(e_steps, e_return, "o-", label="evaluation (mean policy)")
+        ax_success.plot(e_steps, 100 * e_success, "o-", label="evaluation (mean policy)")
+    ax_success.plot(steps, [100 * r["success_rate"] for r in history],
+                    label="sampled (stochastic)")
+    ax_return.set(xlabel="environment steps", ylabel="episode return")
+    ax_success.set(xlabel="environment steps", ylabel="success rate (%)", ylim=(-2, 102))
+    for ax in (ax_return, ax_success):
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write(path, buffer.getvalue())
+    return path
