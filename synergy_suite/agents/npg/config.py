@@ -36,8 +36,8 @@ class TrainConfig:
     task: str = "relocate_flashlight"
     action_space: str = "joints"
     seed: int = 0
-    iterations: int = 400
-    episodes_per_iteration: int = 40
+    iterations: int = 1000
+    episodes_per_iteration: int = 80
     time_limit: int = 200
     num_actors: int = 2
     executor: str = "process"  # local | process | ray
@@ -67,5 +67,5 @@ class TrainConfig:
 # The paper's budget (section 2.4.2) and one sized for a 2-core machine in an hour.
 PRESETS = {
     "paper": dict(iterations=5000, episodes_per_iteration=200, time_limit=1000),
-    "default": dict(iterations=400, episodes_per_iteration=40, time_limit=200),
+    "default": dict(iterations=1000, episodes_per_iteration=80, time_limit=200),
 }

@@ -1,0 +1,119 @@
+"""Where an NPG iteration's time goes, actor scaling, and policy inference cost.
+
+All measured side by side in one run on one relocate task:
+- one iteration split into sampling, policy update (GAE + NPG step) and value fit;
+- sampling with 1 vs 2 actor processes (the same episodes: per-episode seeds);
+- the actor's NumPy policy per control step, as a fraction of the environment
+  step, beside a jitted JAX call per step for comparison.
+
+    python benchmarks/npg_iteration.py --out=results/npg_benchmark.md
+"""
+
+import time
+
+import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
+import numpy as np
+from absl import app, flags
+
+from synergy_suite import fileio
+from synergy_suite.agents import executors
+from synergy_suite.agents.npg import acting, builder
+from synergy_suite.agents.npg.config import TrainConfig
+
+_TASK = flags.DEFINE_string("task", "relocate_apple", "Task.")
+_EPISODES = flags.DEFINE_integer("episodes", 40, "Episodes per iteration.")
+_TIME_LIMIT = flags.DEFINE_integer("time_limit", 200, "Steps per episode.")
+_REPEATS = flags.DEFINE_integer("repeats", 2, "Measured iterations per setting.")
+_OUT = flags.DEFINE_string("out", None, "Also write the report to this markdown file.")
+
+
+def _iteration_times(config, num_actors, repeats):
+    factory = builder.make_env_factory(config)
+    env = factory()
+    learner = builder.make_learner(config, *builder.environment_shapes(env))
+    with executors.make("process" if num_actors > 1 else "local", factory,
+                        num_actors) as executor:
+        rows = []
+        for iteration in range(repeats + 1):  # the first warms up (spawn, jit)
+            seeds = acting.episode_seeds(config.seed, iteration, config.episodes_per_iteration)
+            snapshot = learner.get_variables(["policy"])[0]
+            start = time.perf_counter()
+            episodes = executor.collect(snapshot, seeds)
+            sampling = time.perf_counter() - start
+            metrics = learner.step(episodes)
+            if iteration:
+                rows.append((sampling, metrics["time_policy_update"],
+                             metrics["time_value_fit"]))
+    return np.min(np.array(rows), axis=0)  # best of the repeats: least disturbed
+
+
+def _inference_fraction(config, steps=2000):
+    import jax
+
+    factory = builder.make_env_factory(config)
+    env = factory()
+    learner = builder.make_learner(config, *builder.environment_shapes(env))
+    policy = acting.NumpyPolicy(learner.get_variables(["policy"])[0])
+    rng = np.random.default_rng(0)
+    timestep = env.reset()
+    obs = acting.flatten_observation(timestep.observation)
+    start = time.perf_counter()
+    for _ in range(steps):
+        timestep = env.step(rng.uniform(-1, 1, 30))
+        if timestep.last():
+            env.reset()
+    env_step = (time.perf_counter() - start) / steps
+    start = time.perf_counter()
+    for _ in range(steps):
+        policy.sample(obs, rng)
+    numpy_step = (time.perf_counter() - start) / steps
+    apply = jax.jit(learner.policy.apply)
+    params = learner.policy_params
+    jax.block_until_ready(apply(params, obs))
+    start = time.perf_counter()
+    for _ in range(steps):
+        jax.block_until_ready(apply(params, obs))
+    jax_step = (time.perf_counter() - start) / steps
+    return env_step, numpy_step, jax_step
+
+
+def main(argv):
+    del argv
+    config = TrainConfig(task=_TASK.value, episodes_per_iteration=_EPISODES.value,
+                         time_limit=_TIME_LIMIT.value)
+    lines = []
+
+    def emit(line=""):
+        print(line, flush=True)
+        lines.append(line)
+
+    steps = _EPISODES.value * _TIME_LIMIT.value
+    one = _iteration_times(config, 1, _REPEATS.value)
+    two = _iteration_times(config, 2, _REPEATS.value)
+    emit(f"{_TASK.value}: {_EPISODES.value} episodes x {_TIME_LIMIT.value} steps "
+         f"= {steps} steps per iteration (best of {_REPEATS.value})")
+    emit(f"{'actors':>6s} {'sampling s':>11s} {'update s':>9s} {'value fit s':>12s} "
+         f"{'sampling steps/s':>17s}")
+    for n, (sampling, update, value) in ((1, one), (2, two)):
+        emit(f"{n:6d} {sampling:11.2f} {update:9.3f} {value:12.3f} {steps / sampling:17.0f}")
+    emit(f"sampling speed-up, 2 actor processes vs 1: {one[0] / two[0]:.2f}x "
+         f"(target >= 1.8x)")
+    total = two.sum()
+    emit(f"iteration split with 2 actors: sampling {100 * two[0] / total:.0f} %, policy "
+         f"update {100 * two[1] / total:.0f} %, value fit {100 * two[2] / total:.0f} %")
+    env_step, numpy_step, jax_step = _inference_fraction(config)
+    emit(f"env step {1e6 * env_step:.0f} us; NumPy policy {1e6 * numpy_step:.1f} us = "
+         f"{100 * numpy_step / env_step:.1f} % of it (target < 10 %); a jitted JAX call "
+         f"per step would be {1e6 * jax_step:.1f} us = {100 * jax_step / env_step:.1f} %")
+    if _OUT.value:
+        fileio.atomic_write(_OUT.value, (
+            "# NPG iteration benchmark (generated by benchmarks/npg_iteration.py)\n\n"
+            f"Command: `python benchmarks/npg_iteration.py --task={_TASK.value} "
+            f"--episodes={_EPISODES.value} --time_limit={_TIME_LIMIT.value} "
+            f"--repeats={_REPEATS.value} --out={_OUT.value}`  \n"
+            f"Date: {time.strftime('%Y-%m-%d %H:%M %Z')}, 2-core CPU machine\n\n```\n"
+            + "\n".join(lines) + "\n```\n").encode())
+
+
+if __name__ == "__main__":
+    app.run(main)
