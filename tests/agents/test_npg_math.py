@@ -93,3 +93,20 @@ def test_policy_initialization_as_mjrl():
     assert params["hidden_1"]["kernel"].shape == (64, 64)
     np.testing.assert_array_equal(params["log_std"], 0.0)
     assert float(jnp.abs(params["mean"]["kernel"]).max()) < 0.01  # scaled by 1e-2
+
+
+def test_a_non_finite_step_is_rejected_and_the_policy_kept():
+    from synergy_suite.agents import core
+
+    learner = learning.NPGLearner(obs_dim=3, action_dim=2, horizon=5, config=NPGConfig(),
+                                  seed=0)
+    before = [np.asarray(x) for x in jax.tree_util.tree_leaves(learner.policy_params)]
+    rng = np.random.default_rng(0)
+    episodes = [core.Episode(observations=rng.normal(size=(6, 3)),
+                             actions=np.full((5, 2), np.inf), rewards=rng.normal(size=5),
+                             terminated=False, success=False, seed=i) for i in range(4)]
+    metrics = learner.step(episodes)
+    assert metrics["step_rejected"] == 1.0
+    after = [np.asarray(x) for x in jax.tree_util.tree_leaves(learner.policy_params)]
+    for a, b in zip(before, after):
+        np.testing.assert_array_equal(a, b)

@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+from absl import logging
 from jax.flatten_util import ravel_pytree
 from scipy import signal
 
@@ -230,9 +231,15 @@ class NPGLearner(core.Learner):
         observations = np.concatenate([e.observations[:-1] for e in episodes])
         actions = np.concatenate([e.actions for e in episodes])
         normalized = self._normalize(observations)
-        self._policy_params, metrics = self._npg_update(
+        new_params, metrics = self._npg_update(
             self._policy_params, jnp.asarray(normalized), jnp.asarray(actions),
             jnp.asarray(whitened))
+        finite = all(bool(jnp.isfinite(x).all()) for x in jax.tree_util.tree_leaves(new_params))
+        if finite:
+            self._policy_params = new_params
+        else:  # a degenerate solve: keep the policy rather than hand actors NaNs
+            logging.warning("NPG step %d gave non-finite parameters; step rejected",
+                            self._steps)
         jax.block_until_ready(self._policy_params)
         update_time = time.perf_counter() - start
 
@@ -251,7 +258,8 @@ class NPGLearner(core.Learner):
         out = {k: float(v) for k, v in metrics.items()}
         out.update(value_loss=float(value_loss), mean_log_std=float(
             np.mean(self._policy_params["params"]["log_std"])),
-            time_policy_update=update_time, time_value_fit=value_time)
+            time_policy_update=update_time, time_value_fit=value_time,
+            step_rejected=float(not finite))
         return out
 
     def get_variables(self, names):
