@@ -15,6 +15,7 @@ setup(
     install_requires=[
         "absl-py>=1.4,<3",
         "coacd>=1.0.5,<2",  # convex decomposition of user meshes
+        "diffrax>=0.6,<0.8",  # adaptive ODE solvers with checkpointed backprop (the CNF)
         "dm-control>=1.0.27,<1.1",
         "dm-env>=1.6,<2",
         "flax>=0.8,<0.13",

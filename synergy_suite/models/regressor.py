@@ -1,0 +1,38 @@
+"""The deep regressor R(z) -> 22 finger joint angles (paper, section 2.3.2).
+
+Four fully connected layers of 256 with batch norm and ReLU, a linear output,
+trained with MSE (Adam 3e-4 in the paper) on encoder codes of the haptic-map
+dataset with the encoder frozen.
+"""
+
+from typing import Sequence
+
+import flax.linen as nn
+import numpy as np
+
+NUM_FINGER_JOINTS = 22
+
+
+class JointRegressor(nn.Module):
+    hidden: Sequence[int] = (256, 256, 256, 256)
+    num_joints: int = NUM_FINGER_JOINTS
+
+    @nn.compact
+    def __call__(self, z, train: bool = False):
+        x = z
+        for width in self.hidden:
+            x = nn.relu(nn.BatchNorm(use_running_average=not train)(nn.Dense(width)(x)))
+        return nn.Dense(self.num_joints)(x)
+
+
+def per_joint_error_percent(predicted, actual, joint_ranges) -> np.ndarray:
+    """Mean absolute error of each joint as a percentage of its range (low, high)."""
+    predicted, actual = np.asarray(predicted), np.asarray(actual)
+    ranges = np.asarray(joint_ranges, np.float64)
+    if predicted.shape != actual.shape or predicted.shape[-1] != len(ranges):
+        raise ValueError(f"shapes differ: predicted {predicted.shape}, actual {actual.shape}, "
+                         f"{len(ranges)} joint ranges")
+    span = ranges[:, 1] - ranges[:, 0]
+    if not np.all(span > 0):
+        raise ValueError("every joint range must have high > low")
+    return 100.0 * np.mean(np.abs(predicted - actual), axis=0) / span
