@@ -14,7 +14,7 @@ import numpy as np
 from dm_control import composer, mjcf
 from dm_control.composer import initializers
 from dm_control.composer.observation import observable
-from dm_control.composer.variation import distributions, rotations
+from dm_control.composer.variation import distributions
 
 from synergy_suite.tasks import action_spaces as action_spaces_lib
 from synergy_suite.tasks import adroit, arena as arena_lib
