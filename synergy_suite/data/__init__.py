@@ -1,0 +1,1 @@
+"""Where grasp data come from: ContactDB contact maps and the dataset files."""
