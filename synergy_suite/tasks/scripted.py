@@ -15,10 +15,10 @@ from dm_control.utils import inverse_kinematics
 from synergy_suite.tasks import adroit
 
 # The hand reaches down by pitching (ARRx); ARTy only lifts from home.
-_PLACING_JOINTS = ("ARTx", "ARTz", "ARRx", "ARRy", "ARRz")
-_SERVO_RATIO = 500.0 / 200.0
+PLACING_JOINTS = ("ARTx", "ARTz", "ARRx", "ARRy", "ARRz")
+SERVO_RATIO = 500.0 / 200.0
 _CLOSING_JOINTS = ("J2", "J1", "J0")  # flexion of FF, MF, RF, LF
-_THUMB_OPPOSED = {"A_THJ4": 1.0, "A_THJ3": 1.1, "A_THJ2": 0.1, "A_THJ1": 0.4,
+THUMB_OPPOSED = {"A_THJ4": 1.0, "A_THJ3": 1.1, "A_THJ2": 0.1, "A_THJ1": 0.4,
                   "A_THJ0": -0.8}
 
 
@@ -32,7 +32,7 @@ class TopGrasp:
     hold_steps: int = 100
 
 
-def _step(env, control):
+def step(env, control):
     task = env.task
     env.step(task.action_space.from_control(control))
 
@@ -45,7 +45,7 @@ def top_grasp_and_lift(env, grasp: TopGrasp = TopGrasp()) -> float:
     target = start + np.array([0.0, -grasp.set_back, grasp.height])
     result = inverse_kinematics.qpos_from_site_pose(
         physics, hand.palm_site.full_identifier, target_pos=target,
-        joint_names=[f"{hand.mjcf_model.model}/{j}" for j in _PLACING_JOINTS],
+        joint_names=[f"{hand.mjcf_model.model}/{j}" for j in PLACING_JOINTS],
         tol=1e-4, max_steps=200, inplace=False)
     arm = physics.bind(hand.arm_joints)
     q = np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
@@ -54,22 +54,22 @@ def top_grasp_and_lift(env, grasp: TopGrasp = TopGrasp()) -> float:
 
     ranges = hand.control_ranges(physics)
     open_hand = hand.home_control(physics)
-    open_hand[:6] = q / _SERVO_RATIO
+    open_hand[:6] = q / SERVO_RATIO
     for _ in range(50):
-        _step(env, open_hand)
+        step(env, open_hand)
     closed = open_hand.copy()
     for i, name in enumerate(adroit.ACTUATORS):
         if name[2:4] in ("FF", "MF", "RF", "LF") and name[4:] in _CLOSING_JOINTS:
             closed[i] = grasp.closure * ranges[i, 1]
-        elif name in _THUMB_OPPOSED:
-            closed[i] = _THUMB_OPPOSED[name]
+        elif name in THUMB_OPPOSED:
+            closed[i] = THUMB_OPPOSED[name]
     for k in range(1, grasp.close_steps + 1):
-        _step(env, open_hand + (closed - open_hand) * k / grasp.close_steps)
+        step(env, open_hand + (closed - open_hand) * k / grasp.close_steps)
     lifting = closed.copy()
     arty = adroit.ARM_JOINTS.index("ARTy")
     for k in range(1, grasp.lift_steps + 1):
         lifting[arty] = closed[arty] + (ranges[arty, 1] - closed[arty]) * k / grasp.lift_steps
-        _step(env, lifting)
+        step(env, lifting)
     for _ in range(grasp.hold_steps):
-        _step(env, lifting)
+        step(env, lifting)
     return float(task.prop.get_pose(physics)[0][2] - start[2])

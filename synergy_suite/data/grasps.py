@@ -1,0 +1,262 @@
+"""Grasp synthesis in MuJoCo with the ADROIT hand, and the contact maps of kept grasps.
+
+One attempt (deterministic for its seed):
+1. the object lies at a fixed spot with a random yaw (so the hand approaches it
+   from a random direction in the table plane);
+2. IK over the arm joints puts DAPG's grasp point `S_grasp` at a random offset
+   from the object's centre; the wrist is jittered; the hand opens to a pre-shape;
+3. the fingers close along a coupled, human-like motion (each finger's joints
+   flex together with a random distal/proximal coupling; the thumb opposes),
+   each finger stopping once its touch sensors report contact, plus a squeeze;
+   a random share of attempts closes only index, middle and thumb (precision);
+4. the arm lifts, holds and shakes; the grasp is kept only if the object stays
+   lifted and in the hand.
+A kept grasp records its 22 finger joint angles (after closing, before the
+lift), the hand-object contact points and a per-vertex contact map: on a
+densified object mesh, c = 1 - 2 (sigmoid(k d) - 0.5) of the distance d from each
+vertex to the hand's collision capsules and boxes (k = 150 / m: contact fades
+within about 1-2 cm, like a thermal print).
+"""
+
+import dataclasses
+from typing import Dict, Optional
+
+import numpy as np
+import trimesh
+from dm_control.utils import inverse_kinematics
+
+from synergy_suite.tasks import adroit, scripted
+
+CONTACT_SHARPNESS = 150.0  # 1/m
+MESH_EDGE = 0.004  # m, densified object mesh for contact maps
+_FINGERS = ("FF", "MF", "RF", "LF")
+_TOUCH_OF_FINGER = {f: tuple(i for i, s in enumerate(adroit.TOUCH_SITES)
+                             if s.startswith(f"Tch_{f.lower()}")) for f in _FINGERS + ("TH",)}
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspSampler:
+    """Ranges the attempts are drawn from (uniform).
+
+    The hand cannot yaw about the vertical, and its fingers close around what
+    lies across them, so the object's yaw is drawn around 0 or pi (long axis
+    across the fingers) within +-yaw_spread.
+    """
+    set_back: tuple = (0.015, 0.07)
+    yaw_spread: float = 0.6
+    height: tuple = (-0.005, 0.02)
+    closure: tuple = (0.7, 1.0)
+    distal_coupling: tuple = (0.5, 1.2)  # J1, J0 flexion relative to J2
+    thumb_jitter: float = 0.15
+    wrist_jitter: float = 0.15
+    precision_share: float = 0.3
+    touch_threshold: float = 0.05  # N on a finger's sensors to stop closing it
+    squeeze: float = 0.6  # rad beyond first contact: the servo (gain 1) squeezes this hard
+
+    def sample(self, rng: np.random.Generator) -> Dict[str, object]:
+        u = lambda r: float(rng.uniform(*r))
+        return dict(
+            yaw=float(rng.choice([0.0, np.pi]) + rng.uniform(-self.yaw_spread, self.yaw_spread)),
+            set_back=u(self.set_back),
+            height=u(self.height), closure=u(self.closure),
+            coupling=rng.uniform(*self.distal_coupling, size=4),
+            thumb=rng.uniform(-self.thumb_jitter, self.thumb_jitter, size=5),
+            wrist=rng.uniform(-self.wrist_jitter, self.wrist_jitter, size=2),
+            precision=bool(rng.uniform() < self.precision_share))
+
+
+# Where the grasp point sits behind each object's centre, centred on what the
+# scripted top grasp needs (tests/tasks/test_graspable.py), +-1.5 cm.
+SET_BACK = {"apple": 0.02, "banana": 0.035, "flashlight": 0.05, "camera": 0.065,
+            "lightbulb": 0.02, "hammer": 0.065}
+
+
+def sampler_for(object_name: str) -> GraspSampler:
+    center = SET_BACK.get(object_name, 0.04)
+    return GraspSampler(set_back=(center - 0.015, center + 0.015))
+
+
+@dataclasses.dataclass
+class GraspRecord:
+    seed: int
+    joint_angles: np.ndarray  # (22,) finger joints, adroit.FINGER_JOINTS order
+    contact_points: np.ndarray  # (k, 3) object frame
+    contact_map: np.ndarray  # (V,) per vertex of the object's densified mesh
+    precision: bool
+
+
+def densified_mesh(prop) -> trimesh.Trimesh:
+    """The prop's visual surface (body frame) with edges of at most MESH_EDGE."""
+    mesh = trimesh.util.concatenate([v.mesh for v in prop.visual_parts])
+    vertices, faces = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, MESH_EDGE)
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def _segment_distance(points, a, b):
+    ab = b - a
+    t = np.clip(((points - a) @ ab) / max(ab @ ab, 1e-12), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+
+
+def hand_distance(physics, hand, points_world) -> np.ndarray:
+    """Distance from each point to the nearest hand collision geom (capsules, boxes)."""
+    best = np.full(len(points_world), np.inf)
+    model, data = physics.model, physics.data
+    for geom_id in hand_collision_geoms(physics, hand):
+        pos, mat = data.geom_xpos[geom_id], data.geom_xmat[geom_id].reshape(3, 3)
+        size = model.geom_size[geom_id]
+        if model.geom_type[geom_id] == 3:  # capsule along its local z
+            axis = mat[:, 2] * size[1]
+            d = _segment_distance(points_world, pos - axis, pos + axis) - size[0]
+        elif model.geom_type[geom_id] == 6:  # box
+            local = (points_world - pos) @ mat
+            outside = np.maximum(np.abs(local) - size, 0.0)
+            d = np.linalg.norm(outside, axis=1) + np.minimum(
+                np.max(np.abs(local) - size, axis=1), 0.0)
+        else:
+            continue
+        best = np.minimum(best, d)
+    return best
+
+
+def hand_collision_geoms(physics, hand):
+    prefix = f"{hand.mjcf_model.model}/C_"
+    return [i for i in range(physics.model.ngeom)
+            if (physics.model.id2name(i, "geom") or "").startswith(prefix)
+            and "forearm" not in physics.model.id2name(i, "geom")]
+
+
+def contact_values(distances: np.ndarray) -> np.ndarray:
+    """1 at contact (or inside), fading with distance: 1 - 2 (sigmoid(k d) - 0.5)."""
+    d = np.maximum(distances, 0.0)
+    return 1.0 - 2.0 * (1.0 / (1.0 + np.exp(-CONTACT_SHARPNESS * d)) - 0.5)
+
+
+def _touch(physics, hand):
+    return np.asarray(physics.bind(hand.touch_sensors).sensordata)
+
+
+def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
+            mesh: Optional[trimesh.Trimesh] = None) -> Optional[GraspRecord]:
+    """One grasp attempt on `env` (a relocate environment); the record if it held."""
+    rng = np.random.default_rng(seed)
+    params = sampler.sample(rng)
+    physics, task = env.physics, env.task
+    hand, prop = task.hand, task.prop
+    env.random_state.seed(seed % 2 ** 32)
+    env.reset()
+    quat = np.array([np.cos(params["yaw"] / 2), 0, 0, np.sin(params["yaw"] / 2)])
+    prop.set_pose(physics, position=np.array([0.0, 0.05, prop.rest_height + 0.001]),
+                  quaternion=quat)
+    physics.forward()
+    start = prop.get_pose(physics)[0].copy()
+
+    arm = physics.bind(hand.arm_joints)
+    target = start + np.array([0.0, -params["set_back"], params["height"]])
+    result = inverse_kinematics.qpos_from_site_pose(
+        physics, hand.palm_site.full_identifier, target_pos=target,
+        joint_names=[f"{hand.mjcf_model.model}/{j}" for j in scripted.PLACING_JOINTS],
+        tol=1e-4, max_steps=200, inplace=False)
+    q = np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
+    physics.data.qpos[arm.qposadr] = q
+    physics.forward()
+    if _object_penetrated(physics, hand, prop):
+        return None
+
+    ranges = hand.control_ranges(physics)
+    control = hand.home_control(physics)
+    control[:6] = q / scripted.SERVO_RATIO
+    control[6:8] = np.clip(control[6:8] + params["wrist"], ranges[6:8, 0], ranges[6:8, 1])
+    for _ in range(30):
+        scripted.step(env, control)
+
+    # Coupled closing, finger by finger, until touch.
+    goal = control.copy()
+    names = adroit.ACTUATORS
+    active = ("FF", "MF") if params["precision"] else _FINGERS
+    for f, coupling in zip(_FINGERS, params["coupling"]):
+        if f not in active:
+            continue
+        for joint, factor in (("J2", 1.0), ("J1", coupling), ("J0", coupling)):
+            i = names.index(f"A_{f}{joint}")
+            goal[i] = min(params["closure"] * factor * ranges[i, 1], ranges[i, 1])
+    for (name, value), jitter in zip(scripted.THUMB_OPPOSED.items(), params["thumb"]):
+        i = names.index(name)
+        goal[i] = np.clip(value + jitter, ranges[i, 0], ranges[i, 1])
+    closing = list(active) + ["TH"]
+    finger_of = {i: n[2:4] for i, n in enumerate(names) if n[2:4] in closing}
+    pre_shape, frozen, steps = control.copy(), set(), 80
+    for k in range(1, steps + 1):
+        touch = _touch(physics, hand)
+        frozen |= {f for f in closing
+                   if touch[list(_TOUCH_OF_FINGER[f])].sum() > sampler.touch_threshold}
+        for i, f in finger_of.items():
+            if f not in frozen:  # a touching finger stops where it is
+                control[i] = pre_shape[i] + (goal[i] - pre_shape[i]) * k / steps
+        scripted.step(env, control)
+    for i in finger_of:  # squeeze: a little further than first contact
+        control[i] = np.clip(control[i] + sampler.squeeze * np.sign(goal[i] - pre_shape[i]),
+                             ranges[i, 0], ranges[i, 1])
+    for _ in range(20):
+        scripted.step(env, control)
+    finger_joints = physics.bind(hand.joints[8:])
+    joint_angles = np.array(finger_joints.qpos, np.float64)
+    contact_points = _contact_points(physics, hand, prop)
+    if len(contact_points) < 2:
+        return None
+
+    # The frame of the object now, for the contact map.
+    position, orientation = [x.copy() for x in prop.get_pose(physics)]
+    if mesh is None:
+        mesh = densified_mesh(prop)
+    rotation = _quat_to_matrix(orientation)
+    world = mesh.vertices @ rotation.T + position
+    contact_map = contact_values(hand_distance(physics, hand, world))
+    local_contacts = (contact_points - position) @ rotation
+
+    if not _lift_and_shake(env, control, start):
+        return None
+    return GraspRecord(seed=seed, joint_angles=joint_angles, contact_points=local_contacts,
+                       contact_map=contact_map, precision=params["precision"])
+
+
+def _quat_to_matrix(quat):
+    return trimesh.transformations.quaternion_matrix(quat)[:3, :3]
+
+
+def _object_penetrated(physics, hand, prop, tolerance=0.01):
+    """More than 1 cm of initial penetration (DexGraspBench's rejection rule)."""
+    prop_geoms = set(physics.bind(prop.collision_geoms).element_id)
+    for contact in physics.data.contact[:physics.data.ncon]:
+        if (contact.geom1 in prop_geoms) != (contact.geom2 in prop_geoms):
+            if contact.dist < -tolerance:
+                return True
+    return False
+
+
+def _contact_points(physics, hand, prop):
+    prop_geoms = set(physics.bind(prop.collision_geoms).element_id)
+    hand_geoms = set(hand_collision_geoms(physics, hand))
+    points = [c.pos.copy() for c in physics.data.contact[:physics.data.ncon]
+              if (c.geom1 in prop_geoms and c.geom2 in hand_geoms)
+              or (c.geom2 in prop_geoms and c.geom1 in hand_geoms)]
+    return np.array(points).reshape(-1, 3)
+
+
+def _lift_and_shake(env, control, start, lift_steps=100, shake_steps=100) -> bool:
+    physics, task = env.physics, env.task
+    ranges = task.hand.control_ranges(physics)
+    arty = adroit.ARM_JOINTS.index("ARTy")
+    base = control.copy()
+    for k in range(1, lift_steps + 1):
+        control[arty] = base[arty] + (ranges[arty, 1] - base[arty]) * k / lift_steps
+        scripted.step(env, control)
+    lifted = control.copy()
+    for k in range(shake_steps):  # 2.5 Hz side-to-side and a small twist
+        phase = np.sin(2 * np.pi * 2.5 * k * 0.01)
+        control[0] = np.clip(lifted[0] + 0.02 * phase, ranges[0, 0], ranges[0, 1])
+        control[5] = np.clip(lifted[5] + 0.1 * phase, ranges[5, 0], ranges[5, 1])
+        scripted.step(env, control)
+    position = task.prop.get_pose(physics)[0]
+    palm = physics.bind(task.hand.palm_site).xpos
+    return bool(position[2] - start[2] > 0.08 and np.linalg.norm(palm - position) < 0.06)

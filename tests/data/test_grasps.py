@@ -1,0 +1,61 @@
+"""The grasp synthesizer, for real on the apple (a few attempts)."""
+
+import numpy as np
+import pytest
+
+from synergy_suite import tasks
+from synergy_suite.data import grasps
+from synergy_suite.tasks import adroit
+
+
+@pytest.fixture(scope="module")
+def apple():
+    env = tasks.load("relocate_apple", seed=0, time_limit=100000)
+    env.reset()
+    return env, grasps.densified_mesh(env.task.prop)
+
+
+@pytest.fixture(scope="module")
+def kept(apple):
+    env, mesh = apple
+    sampler = grasps.sampler_for("apple")
+    records = [grasps.attempt(env, seed, sampler, mesh=mesh) for seed in range(12)]
+    return [r for r in records if r is not None]
+
+
+def test_some_attempts_hold_and_records_are_well_formed(apple, kept):
+    env, mesh = apple
+    assert len(kept) >= 2  # 40 % of attempts hold on the apple (measured over 20)
+    ranges = env.physics.bind(env.task.hand.joints[8:]).range
+    for record in kept:
+        assert record.joint_angles.shape == (len(adroit.FINGER_JOINTS),)
+        assert np.all(record.joint_angles >= ranges[:, 0] - 0.02)
+        assert np.all(record.joint_angles <= ranges[:, 1] + 0.02)
+        assert record.contact_map.shape == (len(mesh.vertices),)
+        assert 0.0 <= record.contact_map.min() and record.contact_map.max() <= 1.0
+        assert len(record.contact_points) >= 2
+
+
+def test_contact_map_is_high_where_the_hand_touches(kept, apple):
+    _, mesh = apple
+    record = kept[0]
+    tree_distance = np.array([np.min(np.linalg.norm(mesh.vertices - p, axis=1))
+                              for p in record.contact_points])
+    assert np.all(tree_distance < 0.01)  # contact points lie on the object surface
+    near = [np.argmin(np.linalg.norm(mesh.vertices - p, axis=1)) for p in record.contact_points]
+    assert np.median(record.contact_map[near]) > 0.75
+    assert np.mean(record.contact_map > 0.75) < 0.5  # only part of the surface is touched
+
+
+def test_an_attempt_is_deterministic_for_its_seed(apple, kept):
+    env, mesh = apple
+    sampler = grasps.sampler_for("apple")
+    again = grasps.attempt(env, kept[0].seed, sampler, mesh=mesh)
+    np.testing.assert_array_equal(again.joint_angles, kept[0].joint_angles)
+    np.testing.assert_array_equal(again.contact_map, kept[0].contact_map)
+
+
+def test_contact_values_fade_within_centimetres():
+    values = grasps.contact_values(np.array([-0.001, 0.0, 0.005, 0.01, 0.03]))
+    assert values[0] == values[1] == 1.0
+    assert 0.5 < values[2] < 0.8 and values[4] < 0.03
