@@ -198,10 +198,14 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     closing = list(active) + ["TH"]
     finger_of = {i: n[2:4] for i, n in enumerate(names) if n[2:4] in closing}
     pre_shape, frozen, steps = control.copy(), set(), 80
+    finger_geoms = _finger_geoms(physics, hand)
+    prop_geoms = set(physics.bind(prop.collision_geoms).element_id)
     for k in range(1, steps + 1):
         touch = _touch(physics, hand)
-        frozen |= {f for f in closing
-                   if touch[list(_TOUCH_OF_FINGER[f])].sum() > sampler.touch_threshold}
+        on_object = _fingers_on(physics, finger_geoms, prop_geoms)
+        # Touch sensors also fire on the table: a finger stops only on the object.
+        frozen |= {f for f in closing if f in on_object
+                   and touch[list(_TOUCH_OF_FINGER[f])].sum() > sampler.touch_threshold}
         for i, f in finger_of.items():
             if f not in frozen:  # a touching finger stops where it is
                 control[i] = pre_shape[i] + (goal[i] - pre_shape[i]) * k / steps
@@ -230,6 +234,26 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
         return None
     return GraspRecord(seed=seed, joint_angles=joint_angles, contact_points=local_contacts,
                        contact_map=contact_map, precision=params["precision"])
+
+
+def _finger_geoms(physics, hand):
+    """Collision geom ids of each finger (FF, MF, RF, LF, TH)."""
+    prefix = f"{hand.mjcf_model.model}/C_"
+    out = {f: set() for f in _FINGERS + ("TH",)}
+    for i in hand_collision_geoms(physics, hand):
+        finger = physics.model.id2name(i, "geom")[len(prefix):len(prefix) + 2].upper()
+        if finger in out:
+            out[finger].add(i)
+    return out
+
+
+def _fingers_on(physics, finger_geoms, prop_geoms):
+    touching = set()
+    for contact in physics.data.contact[:physics.data.ncon]:
+        for a, b in ((contact.geom1, contact.geom2), (contact.geom2, contact.geom1)):
+            if b in prop_geoms:
+                touching |= {f for f, ids in finger_geoms.items() if a in ids}
+    return touching
 
 
 def _quat_to_matrix(quat):
