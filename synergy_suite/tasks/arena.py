@@ -18,6 +18,10 @@ class TableArena(composer.Arena):
         option.timestep = 0.002
         option.iterations = 20
         option.noslip_iterations = 20
+        # Not DAPG's Euler: explicit Euler inflates the spin of long thin bodies
+        # (a flashlight struck by the arm spun up to 10^5 rad/s in free flight and
+        # diverged in ~1 % of random episodes). implicitfast keeps it bounded.
+        option.integrator = "implicitfast"
         visual = self._mjcf_root.visual
         visual.headlight.ambient = (0.3, 0.3, 0.3)
         visual.__getattr__("global").offwidth = 1280

@@ -210,3 +210,29 @@ def test_actions_are_clipped_and_mapped_to_control_ranges():
     np.testing.assert_allclose(env.physics.data.ctrl, ranges[:, 0])
     env.step(np.zeros(30))
     np.testing.assert_allclose(env.physics.data.ctrl, ranges.mean(axis=1))
+
+
+@pytest.mark.parametrize("name", tasks.ALL)
+def test_a_spinning_object_in_free_flight_does_not_gain_energy(name):
+    """Explicit Euler inflates the spin of long thin bodies (a flung flashlight
+    diverged within a second); the arena's implicitfast integrator must not."""
+    env = tasks.load(name, seed=0, time_limit=100)
+    env.reset()
+    physics, prop = env.physics, env.task.prop
+    prop.set_pose(physics, position=np.array([0.8, 0.0, 1.5]))  # beyond the table, high
+    prop.set_velocity(physics, velocity=np.zeros(3),
+                      angular_velocity=np.array([3.0, 90.0, 40.0]))
+    physics.forward()
+
+    def rotational_energy():
+        body = physics.bind(tasks.relocate.mjcf.get_attachment_frame(prop.mjcf_model))
+        omega = body.cvel[:3]  # world frame (a free joint's qvel is in the body frame)
+        rotation = body.ximat.reshape(3, 3)  # principal axes in the world
+        return 0.5 * float(np.sum(body.inertia * (rotation.T @ omega) ** 2))
+
+    start = rotational_energy()
+    hold = env.task.action_space.from_control(env.task.hand.home_control(physics))
+    for _ in range(40):  # 0.4 s of free fall, nothing to touch
+        env.step(hold)
+    assert physics.data.ncon == 0 or prop.get_pose(physics)[0][2] > 0.5
+    assert rotational_energy() <= start * 1.01
