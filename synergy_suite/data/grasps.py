@@ -23,7 +23,6 @@ from typing import Dict, Optional
 
 import numpy as np
 import trimesh
-from dm_control.utils import inverse_kinematics
 
 from synergy_suite.tasks import adroit, scripted
 
@@ -163,15 +162,8 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     start = prop.get_pose(physics)[0].copy()
     center = start + _quat_to_matrix(quat) @ grasp_center(prop)
 
-    arm = physics.bind(hand.arm_joints)
-    target = center + np.array([0.0, -params["set_back"], params["height"]])
-    result = inverse_kinematics.qpos_from_site_pose(
-        physics, hand.palm_site.full_identifier, target_pos=target,
-        joint_names=[f"{hand.mjcf_model.model}/{j}" for j in scripted.PLACING_JOINTS],
-        tol=1e-4, max_steps=200, inplace=False)
-    q = np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
-    physics.data.qpos[arm.qposadr] = q
-    physics.forward()
+    q = scripted.place_grasp_point(
+        physics, hand, center + np.array([0.0, -params["set_back"], params["height"]]))
     if _object_penetrated(physics, hand, prop):
         return None
 

@@ -32,6 +32,23 @@ class TopGrasp:
     hold_steps: int = 100
 
 
+def place_grasp_point(physics, hand, target) -> np.ndarray:
+    """Moves the arm (kinematically) so the grasp point `S_grasp` is at `target`.
+
+    IK over the joints that reach down, clipped to the joint ranges (dm_control's
+    IK ignores them); returns the 6 arm joint positions.
+    """
+    result = inverse_kinematics.qpos_from_site_pose(
+        physics, hand.palm_site.full_identifier, target_pos=target,
+        joint_names=[f"{hand.mjcf_model.model}/{j}" for j in PLACING_JOINTS],
+        tol=1e-4, max_steps=200, inplace=False)
+    arm = physics.bind(hand.arm_joints)
+    q = np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
+    physics.data.qpos[arm.qposadr] = q
+    physics.forward()
+    return q
+
+
 def step(env, control):
     task = env.task
     env.step(task.action_space.from_control(control))
@@ -42,15 +59,8 @@ def top_grasp_and_lift(env, grasp: TopGrasp = TopGrasp()) -> float:
     physics, task = env.physics, env.task
     hand = task.hand
     start = task.prop.get_pose(physics)[0].copy()
-    target = start + np.array([0.0, -grasp.set_back, grasp.height])
-    result = inverse_kinematics.qpos_from_site_pose(
-        physics, hand.palm_site.full_identifier, target_pos=target,
-        joint_names=[f"{hand.mjcf_model.model}/{j}" for j in PLACING_JOINTS],
-        tol=1e-4, max_steps=200, inplace=False)
-    arm = physics.bind(hand.arm_joints)
-    q = np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
-    physics.data.qpos[arm.qposadr] = q
-    physics.forward()
+    q = place_grasp_point(physics, hand,
+                          start + np.array([0.0, -grasp.set_back, grasp.height]))
 
     ranges = hand.control_ranges(physics)
     open_hand = hand.home_control(physics)
