@@ -80,7 +80,7 @@ def save(path, dataset: Dataset):
                       joint_names=np.array(dataset.joint_names))
     with fileio.atomic_output(path) as tmp:
         with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
+            np.savez(f, **arrays)  # float clouds barely compress; zlib only costs time
 
 
 def load(path, kind: Optional[str] = None, object_name: Optional[str] = None) -> Dataset:

@@ -19,7 +19,7 @@ within about 1-2 cm, like a thermal print).
 """
 
 import dataclasses
-from typing import Dict, Optional
+from typing import Callable, Dict, Optional
 
 import numpy as np
 import trimesh
@@ -50,7 +50,7 @@ class GraspSampler:
     wrist_jitter: float = 0.15
     precision_share: float = 0.3
     touch_threshold: float = 0.05  # N on a finger's sensors to stop closing it
-    squeeze: float = 0.6  # rad beyond first contact: the servo (gain 1) squeezes this hard
+    squeeze: float = 1.5  # rad beyond first contact: the servo (gain 1) squeezes this hard
 
     def sample(self, rng: np.random.Generator) -> Dict[str, object]:
         u = lambda r: float(rng.uniform(*r))
@@ -64,15 +64,23 @@ class GraspSampler:
             precision=bool(rng.uniform() < self.precision_share))
 
 
-# Where the grasp point sits behind each object's centre, centred on what the
-# scripted top grasp needs (tests/tasks/test_graspable.py), +-1.5 cm.
-SET_BACK = {"apple": 0.02, "banana": 0.035, "flashlight": 0.05, "camera": 0.065,
-            "lightbulb": 0.02, "hammer": 0.065}
+# Per object: where the grasp point sits behind the object's centre (towards
+# the arm) and the share of precision grasps. Measured by sweeping 30 attempts
+# per 2 cm band of set-back (squeeze 1.5); the band kept most often is used.
+# Precision grasps rarely hold the smooth light bulb, so it gets fewer.
+_OBJECT_RANGES = {
+    "apple": dict(set_back=(0.03, 0.05)),
+    "banana": dict(set_back=(0.07, 0.09)),
+    "flashlight": dict(set_back=(0.07, 0.09)),
+    "camera": dict(set_back=(0.01, 0.05)),
+    "lightbulb": dict(set_back=(0.02, 0.04), precision_share=0.1),
+    "hammer": dict(set_back=(0.07, 0.09)),
+}
 
 
 def sampler_for(object_name: str) -> GraspSampler:
-    center = SET_BACK.get(object_name, 0.04)
-    return GraspSampler(set_back=(center - 0.015, center + 0.015))
+    """The sampler tuned for one of the six objects; the default for others."""
+    return GraspSampler(**_OBJECT_RANGES.get(object_name, {}))
 
 
 @dataclasses.dataclass
@@ -108,23 +116,26 @@ def _segment_distance(points, a, b):
     return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
 
 
-def hand_distance(physics, hand, points_world) -> np.ndarray:
-    """Distance from each point to the nearest hand collision geom (capsules, boxes)."""
-    best = np.full(len(points_world), np.inf)
+def hand_geometry(physics, hand):
+    """A snapshot of the hand's collision capsules and boxes: (type, pos, mat, size)."""
     model, data = physics.model, physics.data
-    for geom_id in hand_collision_geoms(physics, hand):
-        pos, mat = data.geom_xpos[geom_id], data.geom_xmat[geom_id].reshape(3, 3)
-        size = model.geom_size[geom_id]
-        if model.geom_type[geom_id] == 3:  # capsule along its local z
+    return [(int(model.geom_type[i]), data.geom_xpos[i].copy(),
+             data.geom_xmat[i].reshape(3, 3).copy(), model.geom_size[i].copy())
+            for i in hand_collision_geoms(physics, hand) if model.geom_type[i] in (3, 6)]
+
+
+def hand_distance(geometry, points_world) -> np.ndarray:
+    """Distance from each point to the nearest geom of a `hand_geometry` snapshot."""
+    best = np.full(len(points_world), np.inf)
+    for geom_type, pos, mat, size in geometry:
+        if geom_type == 3:  # capsule along its local z
             axis = mat[:, 2] * size[1]
             d = _segment_distance(points_world, pos - axis, pos + axis) - size[0]
-        elif model.geom_type[geom_id] == 6:  # box
+        else:  # box
             local = (points_world - pos) @ mat
             outside = np.maximum(np.abs(local) - size, 0.0)
             d = np.linalg.norm(outside, axis=1) + np.minimum(
                 np.max(np.abs(local) - size, axis=1), 0.0)
-        else:
-            continue
         best = np.minimum(best, d)
     return best
 
@@ -147,8 +158,12 @@ def _touch(physics, hand):
 
 
 def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
-            mesh: Optional[trimesh.Trimesh] = None) -> Optional[GraspRecord]:
-    """One grasp attempt on `env` (a relocate environment); the record if it held."""
+            mesh: Optional[trimesh.Trimesh] = None,
+            observer: Optional[Callable] = None) -> Optional[GraspRecord]:
+    """One grasp attempt on `env` (a relocate environment); the record if it held.
+
+    `observer(physics)`, if given, sees the closed hand before the lift (to render it).
+    """
     rng = np.random.default_rng(seed)
     params = sampler.sample(rng)
     physics, task = env.physics, env.task
@@ -213,17 +228,20 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     if len(contact_points) < 2:
         return None
 
-    # The frame of the object now, for the contact map.
+    # The object's frame and the hand's geometry now, for the contact map,
+    # which is computed only for grasps that hold.
     position, orientation = [x.copy() for x in prop.get_pose(physics)]
+    geometry = hand_geometry(physics, hand)
+    if observer is not None:
+        observer(physics)
+    if not _lift_and_shake(env, control, start):
+        return None
     if mesh is None:
         mesh = densified_mesh(prop)
     rotation = _quat_to_matrix(orientation)
     world = mesh.vertices @ rotation.T + position
-    contact_map = contact_values(hand_distance(physics, hand, world))
+    contact_map = contact_values(hand_distance(geometry, world))
     local_contacts = (contact_points - position) @ rotation
-
-    if not _lift_and_shake(env, control, start):
-        return None
     return GraspRecord(seed=seed, joint_angles=joint_angles, contact_points=local_contacts,
                        contact_map=contact_map, precision=params["precision"])
 

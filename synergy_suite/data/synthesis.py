@@ -1,0 +1,358 @@
+"""Grasp generation at scale, and the datasets assembled from it.
+
+Generation is split into chunks of consecutive attempt seeds per object. Each
+chunk is one job for a worker process and one atomically written file under
+`OUT/grasps/<object>/`, so a crash loses at most the chunks in flight and a
+rerun skips every chunk on disk. An object is done once its first chunks (in
+seed order) hold `target_grasps` kept grasps; the datasets use exactly those,
+so the result does not depend on how many workers ran or in which order the
+chunks finished.
+
+Assembly turns each object's kept grasps into
+- a contact-map dataset: clouds sampled from the contact maps of distinct
+  grasps under a random rotation, split 90/10 (paper 2.2.4);
+- a haptic-map dataset: (cloud, 22 joint angles) pairs, each grasp's map sampled
+  several times to make up the count (fresh points, same frame), split 80/20 by
+  grasp so that no test grasp is seen in training (paper 2.3.3).
+"""
+
+import concurrent.futures
+import dataclasses
+import functools
+import json
+import multiprocessing
+import os
+import pathlib
+import time
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+import tqdm
+
+from synergy_suite import fileio
+from synergy_suite.data import contactdb, datasets, grasps
+from synergy_suite.tasks import adroit, objects
+
+CHUNK_FORMAT_VERSION = 1
+
+
+class GenerationError(RuntimeError):
+    """A grasp chunk on disk that cannot be used; names the file."""
+
+
+@dataclasses.dataclass(frozen=True)
+class GenerationConfig:
+    objects: Sequence[str] = objects.NAMES
+    target_grasps: int = 300  # kept grasps per object
+    max_attempts: int = 3000  # per object; stops an object that rarely holds
+    chunk_size: int = 25
+    workers: int = 2  # 0: run in this process
+    seed: int = 0
+    contact_clouds: int = 162  # per object (paper: 162)
+    haptic_pairs: int = 2730  # per object (paper: 2730)
+    haptic_rotation: bool = False  # rotate the resampled haptic clouds too
+    num_points: int = contactdb.DEFAULT_POINTS
+    threshold: float = contactdb.DEFAULT_THRESHOLD
+
+    def __post_init__(self):
+        unknown = sorted(set(self.objects) - set(objects.NAMES))
+        if unknown:
+            raise ValueError(f"unknown objects {unknown}; known: {list(objects.NAMES)}")
+        if self.target_grasps < 2 or self.chunk_size < 1 or self.max_attempts < self.chunk_size:
+            raise ValueError("need target_grasps >= 2, chunk_size >= 1 and "
+                             "max_attempts >= chunk_size")
+
+    def chunk_key(self, object_name: str) -> str:
+        """What a chunk's contents depend on; a chunk made otherwise is refused."""
+        sampler = dataclasses.asdict(grasps.sampler_for(object_name))
+        return json.dumps(dict(object=object_name, seed=self.seed, chunk_size=self.chunk_size,
+                               sampler=sampler), sort_keys=True)
+
+
+def attempt_seed(config: GenerationConfig, index: int) -> int:
+    return config.seed * 1_000_003 + index
+
+
+def chunk_path(out, object_name: str, chunk: int) -> pathlib.Path:
+    return pathlib.Path(out) / "grasps" / object_name / f"chunk_{chunk:05d}.npz"
+
+
+@functools.lru_cache(maxsize=None)
+def _environment(object_name: str):
+    """One relocate environment and densified mesh per object per process."""
+    from synergy_suite import tasks
+    env = tasks.load(f"relocate_{object_name}", seed=0, time_limit=10 ** 6)
+    env.reset()
+    return env, grasps.densified_mesh(env.task.prop)
+
+
+def object_mesh(object_name: str):
+    """The densified mesh the contact maps of `object_name` are defined on."""
+    return grasps.densified_mesh(objects.make(object_name))
+
+
+def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> dict:
+    """Attempts one chunk of seeds and writes its kept grasps; returns its summary."""
+    env, mesh = _environment(object_name)
+    sampler = grasps.sampler_for(object_name)
+    start = time.process_time()
+    seeds = [attempt_seed(config, chunk * config.chunk_size + k)
+             for k in range(config.chunk_size)]
+    kept = [r for r in (grasps.attempt(env, s, sampler, mesh=mesh) for s in seeds)
+            if r is not None]
+    counts = np.array([len(r.contact_points) for r in kept], np.int64)
+    arrays = dict(
+        format_version=np.int64(CHUNK_FORMAT_VERSION), key=np.str_(config.chunk_key(object_name)),
+        attempted=np.int64(len(seeds)), cpu_seconds=np.float64(time.process_time() - start),
+        seeds=np.array([r.seed for r in kept], np.int64),
+        joint_angles=np.array([r.joint_angles for r in kept], np.float32).reshape(-1, 22),
+        contact_counts=counts,
+        contact_points=np.concatenate([r.contact_points for r in kept]).astype(np.float32)
+        if kept else np.zeros((0, 3), np.float32),
+        contact_maps=np.array([r.contact_map for r in kept], np.float16).reshape(
+            -1, len(mesh.vertices)),
+        precision=np.array([r.precision for r in kept], bool))
+    with fileio.atomic_output(chunk_path(out, object_name, chunk)) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+    return dict(kept=len(kept), attempted=len(seeds))
+
+
+def read_chunk(path, config: GenerationConfig, object_name: str) -> dict:
+    """A chunk's arrays, checked against the config that asks for them."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            chunk = {k: data[k] for k in data.files}
+    except Exception as e:
+        raise GenerationError(f"{path}: unreadable grasp chunk ({e}); delete it to "
+                              "regenerate it") from e
+    if int(chunk.get("format_version", -1)) != CHUNK_FORMAT_VERSION:
+        raise GenerationError(f"{path}: chunk format {chunk.get('format_version')}, "
+                              f"expected {CHUNK_FORMAT_VERSION}")
+    if str(chunk["key"]) != config.chunk_key(object_name):
+        raise GenerationError(f"{path}: made with other settings (seed, chunk size or "
+                              "sampler); use another output directory")
+    return chunk
+
+
+def _done_chunks(out, object_name, config) -> Dict[int, dict]:
+    folder = pathlib.Path(out) / "grasps" / object_name
+    found = {}
+    for path in sorted(folder.glob("chunk_*.npz")):
+        chunk = read_chunk(path, config, object_name)
+        found[int(path.stem.split("_")[1])] = dict(kept=len(chunk["seeds"]),
+                                                   attempted=int(chunk["attempted"]))
+    return found
+
+
+def _prefix_kept(done: Dict[int, dict]) -> int:
+    total, chunk = 0, 0
+    while chunk in done:
+        total += done[chunk]["kept"]
+        chunk += 1
+    return total
+
+
+def _object_finished(done, config) -> bool:
+    contiguous = 0
+    while contiguous in done:
+        contiguous += 1
+    return (_prefix_kept(done) >= config.target_grasps
+            or contiguous * config.chunk_size >= config.max_attempts)
+
+
+def generate(out, config: GenerationConfig, progress: bool = True) -> Dict[str, dict]:
+    """Runs (or resumes) grasp generation for every object of `config`."""
+    done = {name: _done_chunks(out, name, config) for name in config.objects}
+    max_chunks = config.max_attempts // config.chunk_size
+    next_chunk = {name: 0 for name in config.objects}
+    in_flight = {}
+    bar = tqdm.tqdm(desc="grasp chunks", unit="chunk", disable=not progress)
+
+    def pending(name):
+        return sum(1 for n, _ in in_flight.values() if n == name)
+
+    def next_job():
+        for name in config.objects:  # object-major: workers reuse their environment
+            if _object_finished(done[name], config):
+                continue
+            expected = sum(c["kept"] for c in done[name].values())
+            rate = max(_kept_rate(done[name]), 0.1)
+            if pending(name) and (expected + pending(name) * rate * config.chunk_size
+                                  >= config.target_grasps):
+                continue  # enough already on the way for this object
+            while next_chunk[name] in done[name]:
+                next_chunk[name] += 1
+            if next_chunk[name] < max_chunks:
+                next_chunk[name] += 1
+                return name, next_chunk[name] - 1
+        return None
+
+    def record(name, chunk, summary):
+        done[name][chunk] = summary
+        bar.update(1)
+        bar.set_postfix_str(" ".join(f"{n[:5]}={min(_prefix_kept(done[n]), config.target_grasps)}"
+                                     for n in config.objects))
+
+    if config.workers <= 0:
+        while (job := next_job()) is not None:
+            record(*job, run_chunk(out, *job, config))
+    else:
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=context) as pool:
+            while True:
+                while len(in_flight) < config.workers and (job := next_job()) is not None:
+                    in_flight[pool.submit(run_chunk, out, *job, config)] = job
+                if not in_flight:
+                    break
+                finished, _ = concurrent.futures.wait(
+                    in_flight, return_when=concurrent.futures.FIRST_COMPLETED)
+                for future in finished:
+                    record(*in_flight.pop(future), future.result())
+    bar.close()
+    return {name: generation_stats(out, name, config) for name in config.objects}
+
+
+def _kept_rate(done: Dict[int, dict]) -> float:
+    attempted = sum(c["attempted"] for c in done.values())
+    return sum(c["kept"] for c in done.values()) / attempted if attempted else 0.0
+
+
+def kept_grasps(out, object_name: str, config: GenerationConfig) -> dict:
+    """The first `target_grasps` kept grasps in seed order, and what it took."""
+    parts, attempted, cpu, chunk = [], 0, 0.0, 0
+    while (path := chunk_path(out, object_name, chunk)).exists():
+        if sum(len(p["seeds"]) for p in parts) >= config.target_grasps:
+            break
+        part = read_chunk(path, config, object_name)
+        parts.append(part)
+        attempted += int(part["attempted"])
+        cpu += float(part["cpu_seconds"])
+        chunk += 1
+    if not parts:
+        raise GenerationError(f"no grasp chunks for {object_name} under {out}; run "
+                              "generation first")
+    n = config.target_grasps
+    offsets = [np.cumsum(np.concatenate([[0], p["contact_counts"]])) for p in parts]
+    contact_points = [p["contact_points"][o[i]:o[i + 1]] for p, o in zip(parts, offsets)
+                      for i in range(len(p["seeds"]))]
+    return dict(
+        seeds=np.concatenate([p["seeds"] for p in parts])[:n],
+        joint_angles=np.concatenate([p["joint_angles"] for p in parts])[:n],
+        contact_maps=np.concatenate([p["contact_maps"] for p in parts])[:n],
+        precision=np.concatenate([p["precision"] for p in parts])[:n],
+        contact_points=contact_points[:n], attempted=attempted, cpu_seconds=cpu)
+
+
+def distinct_count(joint_angles: np.ndarray, resolution: float = 0.01) -> int:
+    """Grasps whose joint angles differ somewhere by at least `resolution` rad."""
+    return int(len(np.unique(np.round(np.asarray(joint_angles) / resolution), axis=0)))
+
+
+def generation_stats(out, object_name: str, config: GenerationConfig) -> dict:
+    grasp_set = kept_grasps(out, object_name, config)
+    kept = len(grasp_set["seeds"])
+    return dict(object=object_name, attempted=grasp_set["attempted"], kept=kept,
+                kept_rate=kept / grasp_set["attempted"],
+                distinct=distinct_count(grasp_set["joint_angles"]),
+                precision=int(grasp_set["precision"].sum()),
+                cpu_seconds=round(grasp_set["cpu_seconds"], 1))
+
+
+def _clouds(mesh, contact_map, count, rng, rotate_from, config, source):
+    clouds = []
+    for k in range(count):
+        points, _ = contactdb.sample_contact_points(
+            mesh, contact_map.astype(np.float64), config.num_points, config.threshold, rng,
+            rotate=k >= rotate_from, source=source)
+        clouds.append(points.astype(np.float32))
+    return clouds
+
+
+def assemble(out, object_name: str, config: GenerationConfig) -> Dict[str, pathlib.Path]:
+    """Writes the contact-map and haptic-map datasets of one object; returns their paths."""
+    grasp_set = kept_grasps(out, object_name, config)
+    n = len(grasp_set["seeds"])
+    if n < config.target_grasps:
+        raise GenerationError(f"{object_name}: only {n} kept grasps in "
+                              f"{grasp_set['attempted']} attempts, {config.target_grasps} "
+                              "asked for; raise max_attempts")
+    mesh = object_mesh(object_name)
+    maps = grasp_set["contact_maps"]
+    if maps.shape[1] != len(mesh.vertices):
+        raise GenerationError(f"{object_name}: contact maps have {maps.shape[1]} vertices, "
+                              f"the mesh {len(mesh.vertices)}; regenerate the grasps")
+    rng = np.random.default_rng([config.seed, objects.NAMES.index(object_name)])
+    source = f"{object_name} grasp"
+
+    # Contact maps: distinct grasps first, each cloud under a random rotation.
+    order = rng.permutation(n)
+    contact = [_clouds(mesh, maps[order[i % n]], 1, rng, 0, config, source)[0]
+               for i in range(config.contact_clouds)]
+    contact_set = datasets.Dataset(
+        kind="contact_map", object_name=object_name, points=np.stack(contact),
+        is_test=datasets.split_mask(config.contact_clouds, 0.1, rng))
+
+    # Haptic pairs: per grasp one cloud as grasped, the rest resampled from the same
+    # map (rotated too only if `haptic_rotation`). Measured on the apple (z=4, 500
+    # CNF iterations): with rotations the regressor's normalized training MSE was
+    # 0.57 and its test MSE 0.0142 rad^2; without, 0.094 and 0.0153. Test error is
+    # about the same either way; unrotated clouds keep one grasp one code.
+    per_grasp = np.full(n, config.haptic_pairs // n)
+    per_grasp[: config.haptic_pairs % n] += 1
+    clouds, ids = [], []
+    for g in range(n):
+        clouds += _clouds(mesh, maps[g], int(per_grasp[g]), rng,
+                          1 if config.haptic_rotation else per_grasp[g], config, source)
+        ids += [g] * int(per_grasp[g])
+    ids = np.array(ids, np.int64)
+    test_grasps = datasets.split_mask(n, 0.2, rng)
+    haptic_set = datasets.Dataset(
+        kind="haptic_map", object_name=object_name, points=np.stack(clouds),
+        is_test=test_grasps[ids], joint_angles=grasp_set["joint_angles"][ids],
+        grasp_ids=grasp_set["seeds"][ids])
+    paths = dict(contact_map=dataset_path(out, "contact_map", object_name),
+                 haptic_map=dataset_path(out, "haptic_map", object_name))
+    datasets.save(paths["contact_map"], contact_set)
+    datasets.save(paths["haptic_map"], haptic_set)
+    return paths
+
+
+def dataset_path(out, kind: str, object_name: str) -> pathlib.Path:
+    return pathlib.Path(out) / kind / f"{object_name}.npz"
+
+
+def assemble_all(out, config: GenerationConfig, progress: bool = True) -> None:
+    """Assembles every object's datasets, in parallel over objects."""
+    names = list(config.objects)
+    bar = tqdm.tqdm(total=len(names), desc="datasets", unit="object", disable=not progress)
+    if config.workers <= 0:
+        for name in names:
+            assemble(out, name, config)
+            bar.update(1)
+    else:
+        context = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=context) as pool:
+            for future in concurrent.futures.as_completed(
+                    [pool.submit(assemble, out, name, config) for name in names]):
+                future.result()
+                bar.update(1)
+    bar.close()
+
+
+def write_stats(out, stats: List[dict], wall_seconds: Optional[float] = None) -> pathlib.Path:
+    """stats.json and a Markdown table of attempts, kept and distinct grasps per object."""
+    out = pathlib.Path(out)
+    fileio.atomic_write(out / "stats.json", json.dumps(
+        dict(objects=stats, wall_seconds=wall_seconds), indent=2).encode())
+    lines = ["| object | attempted | kept (held through lift and shake) | kept % | distinct "
+             "| precision | CPU s |", "|---|---|---|---|---|---|---|"]
+    for s in stats:
+        lines.append(f"| {s['object']} | {s['attempted']} | {s['kept']} | "
+                     f"{100 * s['kept_rate']:.1f} | {s['distinct']} | {s['precision']} | "
+                     f"{s['cpu_seconds']} |")
+    if wall_seconds is not None:
+        lines.append(f"\nWall time, generation and assembly: {wall_seconds:.0f} s.")
+    path = out / "stats.md"
+    fileio.atomic_write(path, ("\n".join(lines) + "\n").encode())
+    return path

@@ -1,0 +1,108 @@
+"""Chunked, resumable grasp generation and dataset assembly, for real on the apple."""
+
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+
+from synergy_suite.data import datasets, synthesis
+
+CONFIG = synthesis.GenerationConfig(objects=("apple",), target_grasps=4, max_attempts=40,
+                                    chunk_size=4, workers=0, contact_clouds=6,
+                                    haptic_pairs=10, num_points=256)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("grasps")
+    stats = synthesis.generate(out, CONFIG, progress=False)
+    synthesis.assemble_all(out, CONFIG, progress=False)
+    return out, stats["apple"]
+
+
+def test_generation_keeps_the_target_and_counts_attempts(built):
+    out, stats = built
+    assert stats["kept"] == 4 and stats["attempted"] >= 4
+    assert stats["distinct"] == 4
+    chunks = sorted((out / "grasps" / "apple").glob("chunk_*.npz"))
+    assert len(chunks) * CONFIG.chunk_size >= stats["attempted"]
+    assert not list((out / "grasps" / "apple").glob(".*tmp*"))  # no temp files left
+
+
+def test_rerun_skips_finished_chunks(built):
+    out, stats = built
+    first = out / "grasps" / "apple" / "chunk_00000.npz"
+    before = os.stat(first).st_mtime_ns
+    again = synthesis.generate(out, CONFIG, progress=False)
+    assert again["apple"] == stats
+    assert os.stat(first).st_mtime_ns == before
+
+
+def test_a_lost_chunk_is_regenerated_identically(built, tmp_path):
+    out, _ = built
+    copy = tmp_path / "copy"
+    import shutil
+    shutil.copytree(out / "grasps", copy / "grasps")
+    (copy / "grasps" / "apple" / "chunk_00000.npz").unlink()  # as if it crashed mid-chunk
+    synthesis.generate(copy, CONFIG, progress=False)
+    a = synthesis.kept_grasps(out, "apple", CONFIG)
+    b = synthesis.kept_grasps(copy, "apple", CONFIG)
+    np.testing.assert_array_equal(a["seeds"], b["seeds"])
+    np.testing.assert_array_equal(a["joint_angles"], b["joint_angles"])
+    np.testing.assert_array_equal(a["contact_maps"], b["contact_maps"])
+
+
+def test_corrupt_or_foreign_chunks_are_refused(built, tmp_path):
+    out, _ = built
+    import shutil
+    shutil.copytree(out / "grasps", tmp_path / "grasps")
+    other = dataclasses.replace(CONFIG, seed=1)
+    with pytest.raises(synthesis.GenerationError, match="other settings"):
+        synthesis.generate(tmp_path, other, progress=False)
+    path = tmp_path / "grasps" / "apple" / "chunk_00000.npz"
+    path.write_bytes(b"not a chunk")
+    with pytest.raises(synthesis.GenerationError, match="chunk_00000.npz"):
+        synthesis.generate(tmp_path, CONFIG, progress=False)
+    assert path.read_bytes() == b"not a chunk"  # left for the user to inspect
+
+
+def test_datasets_have_the_schema_sizes_and_splits(built):
+    out, _ = built
+    contact = datasets.load(synthesis.dataset_path(out, "contact_map", "apple"),
+                            kind="contact_map", object_name="apple")
+    assert contact.points.shape == (6, 256, 3)
+    assert contact.is_test.sum() == 1  # round(6 * 0.1)
+    haptic = datasets.load(synthesis.dataset_path(out, "haptic_map", "apple"),
+                           kind="haptic_map", object_name="apple")
+    assert haptic.points.shape == (10, 256, 3) and haptic.joint_angles.shape == (10, 22)
+    assert len(np.unique(haptic.grasp_ids)) == 4
+    test_ids = set(haptic.grasp_ids[haptic.is_test])
+    assert test_ids and not test_ids & set(haptic.grasp_ids[~haptic.is_test])  # by grasp
+
+
+def test_unrotated_haptic_clouds_lie_in_the_high_contact_region(built):
+    out, _ = built
+    haptic = datasets.load(synthesis.dataset_path(out, "haptic_map", "apple"))
+    grasp_set = synthesis.kept_grasps(out, "apple", CONFIG)
+    mesh = synthesis.object_mesh("apple")
+    first = np.flatnonzero(np.r_[True, haptic.grasp_ids[1:] != haptic.grasp_ids[:-1]])[0]
+    cloud = haptic.points[first]  # each grasp's first cloud is not rotated
+    contact_map = grasp_set["contact_maps"][0].astype(float)
+    nearest = np.argmin(np.linalg.norm(mesh.vertices[None] - cloud[:50, None], axis=2), axis=1)
+    assert np.median(contact_map[nearest] / contact_map.max()) > 0.6
+    np.testing.assert_allclose(haptic.joint_angles[first], grasp_set["joint_angles"][0])
+
+
+def test_assembly_is_deterministic(built, tmp_path):
+    out, _ = built
+    synthesis.assemble(out, "apple", CONFIG)
+    a = datasets.load(synthesis.dataset_path(out, "haptic_map", "apple"))
+    b_paths = synthesis.assemble(out, "apple", CONFIG)
+    b = datasets.load(b_paths["haptic_map"])
+    np.testing.assert_array_equal(a.points, b.points)
+
+
+def test_config_rejects_unknown_objects():
+    with pytest.raises(ValueError, match="unknown objects"):
+        synthesis.GenerationConfig(objects=("teapot",))
