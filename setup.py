@@ -11,7 +11,7 @@ setup(
     long_description_content_type="text/markdown",
     python_requires=">=3.10",
     packages=find_packages(include=["synergy_suite", "synergy_suite.*"]),
-    package_data={"synergy_suite": ["models/pretrained/*"]},
+    package_data={"synergy_suite": ["models/pretrained/*/*"]},
     install_requires=[
         "absl-py>=1.4,<3",
         "coacd>=1.0.5,<2",  # convex decomposition of user meshes
@@ -26,7 +26,7 @@ setup(
         "jax>=0.4.30,<0.13",
         "mujoco>=3.2.7,<5",
         "numpy>=1.24,<3",
-        "optax>=0.2,<0.3",
+        "optax>=0.2.5,<0.3",  # optax.tree.norm
         "matplotlib>=3.7,<4",  # learning curves
         "scipy>=1.10,<2",  # trimesh's convex hulls, GAE's linear filter
         "tensorboardX>=2.6,<3",  # TensorBoard event files without TensorFlow

@@ -1,0 +1,188 @@
+"""Builds the synergy space of each object from its datasets: the paper's 2.2-2.3.
+
+Per object and latent size: the encoder + CNF on the contact-map dataset (test
+Chamfer and exact EMD after `early_iteration` iterations and at the end: the
+Table 1 analogue), the cloud-PCA baseline on the same clouds, and for the
+latent sizes in `regressor_z_dims` the regressor on frozen encoder codes of the
+haptic-map dataset (per-joint test error in % of each joint's range) and a
+saved synergy bundle. Every finished piece is written to `workdir` as JSON
+and skipped by a rerun; CNF training itself checkpoints and resumes.
+
+Distances are in normalized units: each object's points are centred on the
+mean of its training clouds and divided by their standard deviation (one
+scalar), the form the models see.
+"""
+
+import dataclasses
+import json
+import pathlib
+import time
+from typing import Dict, Optional, Sequence
+
+import numpy as np
+
+from synergy_suite import fileio
+from synergy_suite.data import datasets, synthesis
+from synergy_suite.models import metrics, pca, regressor, synergy, training
+from synergy_suite.tasks import adroit
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildConfig:
+    data_dir: str
+    workdir: str
+    objects: Sequence[str]
+    z_dims: Sequence[int] = (4, 16, 32)
+    cnf: training.CNFTrainConfig = training.CNFTrainConfig()
+    regressor: training.RegressorTrainConfig = training.RegressorTrainConfig()
+    regressor_z_dims: Sequence[int] = (4,)
+    early_iteration: int = 50  # the paper's first Table 1 column
+    eval_clouds: int = 8  # test clouds per evaluation
+    eval_points: int = 1024  # points per cloud for CD and exact EMD
+
+
+def normalization(train_points: np.ndarray):
+    center = train_points.reshape(-1, 3).mean(axis=0)
+    scale = float(train_points.reshape(-1, 3).std())
+    return center.astype(np.float32), scale
+
+
+def _write_json(path, value):
+    fileio.atomic_write(path, json.dumps(value, indent=1).encode())
+
+
+def _read_json(path) -> Optional[dict]:
+    path = pathlib.Path(path)
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def build_cnf(config: BuildConfig, object_name: str, z_dim: int, contact, progress=True):
+    """Trains and evaluates one encoder + CNF; returns its Table 1 row and state."""
+    folder = pathlib.Path(config.workdir) / object_name / f"z{z_dim}"
+    center, scale = normalization(contact.split(test=False).points)
+    train = (contact.split(test=False).points - center) / scale
+    test = ((contact.split(test=True).points - center) / scale)[: config.eval_clouds]
+    cnf_config = dataclasses.replace(config.cnf, z_dim=z_dim)
+    row_path = folder / "cnf.json"
+    early_path = folder / "early.json"
+    early = _read_json(early_path)
+
+    def on_iteration(i, state):
+        nonlocal early
+        if i == config.early_iteration and early is None:
+            cd, emd, _ = training.reconstruction_errors(state, test, z_dim, config.eval_points)
+            early = dict(chamfer=cd, emd=emd)
+            _write_json(early_path, early)
+
+    state, history = training.train_cnf(
+        train, cnf_config, checkpoint_path=str(folder / "cnf_checkpoint.msgpack"),
+        on_iteration=on_iteration, progress=progress, description=f"{object_name} z={z_dim}")
+    row = _read_json(row_path)
+    if row is None:
+        cd, emd, recon = training.reconstruction_errors(state, test, z_dim, config.eval_points)
+        row = dict(object=object_name, z_dim=z_dim, objective=cnf_config.objective,
+                   iterations=cnf_config.iterations, early=early,
+                   final=dict(chamfer=cd, emd=emd), train_seconds=history["seconds"][-1],
+                   clouds_per_second=cnf_config.batch_clouds * len(history["seconds"])
+                   / max(history["seconds"][-1], 1e-9),
+                   final_loss=float(np.mean(history["loss"][-20:])))
+        np.save(folder / "reconstructions.npy", recon * scale + center)
+        _write_json(row_path, row)
+    return row, state, (center, scale)
+
+
+def build_pca(config: BuildConfig, object_name: str, contact, components: int = 4):
+    """The cloud-PCA row of Table 1 (16^3 occupancy grid, `components` components)."""
+    center, scale = normalization(contact.split(test=False).points)
+    train = (contact.split(test=False).points - center) / scale
+    test = ((contact.split(test=True).points - center) / scale)[: config.eval_clouds]
+    model = pca.CloudPCA.fit(train, components=components)
+    recon = model.decode(model.encode(test), config.eval_points, np.random.default_rng(0))
+    rng = np.random.default_rng(0)
+    cds, emds = [], []
+    for cloud, points in zip(test, recon):
+        target = cloud[rng.choice(len(cloud), config.eval_points, replace=False)]
+        cds.append(metrics.chamfer_distance(target, points))
+        emds.append(metrics.earth_movers_distance(target, points))
+    return dict(object=object_name, components=components, chamfer=float(np.mean(cds)),
+                emd=float(np.mean(emds)))
+
+
+def finger_joint_ranges() -> np.ndarray:
+    """(22, 2) ranges of the finger joints, FINGER_JOINTS order."""
+    from dm_control import mjcf
+    hand = adroit.AdroitHand()
+    physics = mjcf.Physics.from_mjcf_model(hand.mjcf_model)
+    return np.array(physics.bind(hand.joints[8:]).range)
+
+
+def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, norm,
+                    haptic, progress=True):
+    """Encodes the haptic clouds, fits R(z), saves the bundle; returns the error row."""
+    folder = pathlib.Path(config.workdir) / object_name / f"z{z_dim}"
+    row = _read_json(folder / "regressor.json")
+    if row is not None:
+        return row
+    center, scale = norm
+    start = time.perf_counter()
+    encoder_vars = training.encoder_variables(state)
+    z = training.encode(encoder_vars, (haptic.points - center) / scale, z_dim)
+    train, test = ~haptic.is_test, haptic.is_test
+    joint_mean = haptic.joint_angles[train].mean(axis=0)
+    joint_std = np.maximum(haptic.joint_angles[train].std(axis=0), 1e-3)
+    targets = (haptic.joint_angles - joint_mean) / joint_std
+    variables, losses = training.train_regressor(
+        z[train], targets[train], config.regressor, progress=progress,
+        description=f"{object_name} R(z) z={z_dim}")
+    predicted = training.predict(variables, z[test]) * joint_std + joint_mean
+    ranges = finger_joint_ranges()
+    errors = regressor.per_joint_error_percent(predicted, haptic.joint_angles[test], ranges)
+    mse = float(np.mean((predicted - haptic.joint_angles[test]) ** 2))
+    eigengrasps = pca.JointPCA.fit(haptic.joint_angles[train], components=4)
+    coefficients = eigengrasps.encode(haptic.joint_angles[train])
+    bundle = synergy.SynergyBundle(
+        eigengrasps=eigengrasps, eigengrasp_low=coefficients.min(axis=0),
+        eigengrasp_high=coefficients.max(axis=0),
+        object_name=object_name, z_dim=z_dim, encoder=encoder_vars,
+        field=state["params"]["field"], regressor=variables, center=center, scale=scale,
+        z_low=z[train].min(axis=0), z_high=z[train].max(axis=0), joint_mean=joint_mean,
+        joint_std=joint_std, info=dict(objective=config.cnf.objective,
+                                       cnf_iterations=config.cnf.iterations,
+                                       regressor_iterations=config.regressor.iterations))
+    synergy.save(folder / "bundle", bundle)
+    row = dict(object=object_name, z_dim=z_dim, per_joint_error_percent=errors.tolist(),
+               worst_joint=adroit.FINGER_JOINTS[int(np.argmax(errors))],
+               worst_error_percent=float(errors.max()), mse=mse,
+               train_mse_normalized=float(np.mean(losses[-50:])),
+               eigengrasp_variance_explained=float(eigengrasps.explained_variance_ratio.sum()),
+               test_pairs=int(test.sum()), train_pairs=int(train.sum()),
+               seconds=time.perf_counter() - start)
+    _write_json(folder / "regressor.json", row)
+    return row
+
+
+def build_object(config: BuildConfig, object_name: str, progress=True) -> Dict[str, list]:
+    contact = datasets.load(synthesis.dataset_path(config.data_dir, "contact_map", object_name),
+                            kind="contact_map", object_name=object_name)
+    haptic = None
+    out = dict(cnf=[], pca=[], regressor=[])
+    for z_dim in config.z_dims:
+        folder = pathlib.Path(config.workdir) / object_name / f"z{z_dim}"
+        finished = _read_json(folder / "cnf.json")
+        regressed = _read_json(folder / "regressor.json")
+        if finished and (regressed or z_dim not in config.regressor_z_dims):
+            out["cnf"].append(finished)  # all done by an earlier run: nothing to load
+            if regressed:
+                out["regressor"].append(regressed)
+            continue
+        row, state, norm = build_cnf(config, object_name, z_dim, contact, progress)
+        out["cnf"].append(row)
+        if z_dim in config.regressor_z_dims:
+            if haptic is None:
+                haptic = datasets.load(
+                    synthesis.dataset_path(config.data_dir, "haptic_map", object_name),
+                    kind="haptic_map", object_name=object_name)
+            out["regressor"].append(build_regressor(config, object_name, z_dim, state, norm,
+                                                    haptic, progress))
+    out["pca"].append(build_pca(config, object_name, contact))
+    return out

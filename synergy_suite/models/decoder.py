@@ -1,0 +1,127 @@
+"""The policy-side part of a synergy bundle in NumPy: R(z) and the eigengrasps.
+
+Actor processes import no JAX (policy steps run in NumPy), so a bundle also
+holds `policy_decoder.npz`: the regressor's dense layers with batch norm folded
+in, the latent range, the joint normalization and the 4 joint-angle PCA
+synergies of the same haptic data. Decoding one action costs five small
+matrix-vector products.
+"""
+
+import pathlib
+from typing import List, Tuple
+
+import numpy as np
+
+from synergy_suite.tasks.adroit import FINGER_JOINTS
+
+DECODER_FILE = "policy_decoder.npz"
+BATCH_NORM_EPSILON = 1e-5  # flax.linen.BatchNorm's default
+
+
+class SynergyError(ValueError):
+    """A synergy bundle that is missing, malformed or built for another hand."""
+
+
+def fold_regressor(variables) -> List[Tuple[np.ndarray, np.ndarray]]:
+    """Flax JointRegressor variables -> [(W, b)], batch norm folded into each W, b."""
+    params, stats = variables["params"], variables["batch_stats"]
+    dense = sorted((k for k in params if k.startswith("Dense_")), key=lambda k: int(k[6:]))
+    layers = []
+    for i, name in enumerate(dense):
+        w = np.asarray(params[name]["kernel"], np.float64)
+        b = np.asarray(params[name]["bias"], np.float64)
+        bn = f"BatchNorm_{i}"
+        if bn in params:
+            factor = np.asarray(params[bn]["scale"], np.float64) / np.sqrt(
+                np.asarray(stats[bn]["var"], np.float64) + BATCH_NORM_EPSILON)
+            w = w * factor
+            b = (b - np.asarray(stats[bn]["mean"], np.float64)) * factor + np.asarray(
+                params[bn]["bias"], np.float64)
+        layers.append((w, b))
+    return layers
+
+
+class SynergyDecoder:
+    """z -> 22 finger joint angles, and PCA coefficients -> joint angles."""
+
+    def __init__(self, object_name, layers, z_low, z_high, joint_mean, joint_std,
+                 pca_mean, pca_components, pca_low, pca_high):
+        self.object_name = object_name
+        # float32: the three 256x256 matrices then fit in a core's L2 cache, which
+        # halves the decoding time per step against float64.
+        self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32))
+                       for w, b in layers]
+        self.z_low, self.z_high = np.asarray(z_low, np.float64), np.asarray(z_high, np.float64)
+        self.joint_mean = np.asarray(joint_mean, np.float64)
+        self.joint_std = np.asarray(joint_std, np.float64)
+        self.pca_mean = np.asarray(pca_mean, np.float64)
+        self.pca_components = np.asarray(pca_components, np.float64)
+        self.pca_low, self.pca_high = np.asarray(pca_low, np.float64), np.asarray(pca_high,
+                                                                                  np.float64)
+
+    @property
+    def z_dim(self) -> int:
+        return len(self.z_low)
+
+    def joint_angles(self, z) -> np.ndarray:
+        """R(z) for one latent (z_dim,) or a batch (B, z_dim)."""
+        x = np.asarray(z, np.float32)
+        for w, b in self.layers[:-1]:
+            x = np.maximum(x @ w + b, 0.0)
+        w, b = self.layers[-1]
+        return (x @ w + b).astype(np.float64) * self.joint_std + self.joint_mean
+
+    def eigengrasp_angles(self, coefficients) -> np.ndarray:
+        return self.pca_mean + np.asarray(coefficients, np.float64) @ self.pca_components
+
+    def save(self, path):
+        from synergy_suite import fileio
+        arrays = dict(object_name=np.str_(self.object_name),
+                      joint_names=np.array(FINGER_JOINTS), num_layers=np.int64(len(self.layers)),
+                      z_low=self.z_low, z_high=self.z_high, joint_mean=self.joint_mean,
+                      joint_std=self.joint_std, pca_mean=self.pca_mean,
+                      pca_components=self.pca_components, pca_low=self.pca_low,
+                      pca_high=self.pca_high)
+        for i, (w, b) in enumerate(self.layers):
+            arrays[f"w{i}"], arrays[f"b{i}"] = w, b
+        with fileio.atomic_output(path) as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+
+
+def load_decoder(directory, object_name=None) -> SynergyDecoder:
+    """The NumPy decoder of the bundle in `directory`, checked (no JAX needed)."""
+    directory = pathlib.Path(directory)
+    path = directory / DECODER_FILE
+    if not path.exists():
+        raise SynergyError(f"{path}: missing; no synergy bundle in {directory} (build one "
+                           "with launch/build_synergy.py, or pass another --synergy_dir)")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            d = {k: data[k] for k in data.files}
+        layers = [(d[f"w{i}"], d[f"b{i}"]) for i in range(int(d["num_layers"]))]
+    except Exception as e:
+        raise SynergyError(f"{path}: unreadable synergy decoder ({e})") from e
+    if tuple(str(n) for n in d["joint_names"]) != FINGER_JOINTS:
+        raise SynergyError(f"{path}: built for the joint order {d['joint_names'].tolist()}, "
+                           f"this hand has {list(FINGER_JOINTS)}")
+    if object_name is not None and str(d["object_name"]) != object_name:
+        raise SynergyError(f"{path}: built for {str(d['object_name'])!r}, not {object_name!r}")
+    if layers[-1][0].shape[1] != len(FINGER_JOINTS) or layers[0][0].shape[0] != len(d["z_low"]):
+        raise SynergyError(f"{path}: layer shapes do not map z_dim={len(d['z_low'])} to "
+                           f"{len(FINGER_JOINTS)} joints")
+    values = [d[k] for k in ("z_low", "z_high", "joint_mean", "joint_std", "pca_mean",
+                             "pca_components", "pca_low", "pca_high")]
+    if not all(np.isfinite(v).all() for v in values) or not all(
+            np.isfinite(w).all() and np.isfinite(b).all() for w, b in layers):
+        raise SynergyError(f"{path}: non-finite values")
+    return SynergyDecoder(str(d["object_name"]), layers, *values)
+
+
+def pretrained_dir() -> pathlib.Path:
+    return pathlib.Path(__file__).parent / "pretrained"
+
+
+def default_bundle_dir(object_name: str, z_dim: int = 4, root=None) -> pathlib.Path:
+    return pathlib.Path(root or pretrained_dir()) / f"{object_name}_z{z_dim}"
+

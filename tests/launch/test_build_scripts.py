@@ -1,0 +1,68 @@
+"""launch/build_datasets.py and launch/build_synergy.py end to end, at toy sizes."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from synergy_suite.data import datasets, synthesis
+from synergy_suite.models import synergy
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _run(script, *args):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "launch", script), *args],
+                          capture_output=True, text=True, timeout=900, cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("data")
+    result = _run("build_datasets.py", "--objects=apple", f"--out={out}", "--target_grasps=4",
+                  "--chunk_size=4", "--workers=0", "--contact_clouds=10", "--haptic_pairs=12",
+                  "--num_points=128", "--nofigures")
+    assert result.returncode == 0, result.stderr
+    assert "| apple |" in result.stdout
+    return out
+
+
+def test_build_datasets_writes_checked_datasets_and_stats(data_dir):
+    assert datasets.load(synthesis.dataset_path(data_dir, "haptic_map", "apple")).points.shape \
+        == (12, 128, 3)
+    stats = json.loads((data_dir / "stats.json").read_text())
+    assert stats["objects"][0]["kept"] == 4 and stats["wall_seconds"] > 0
+
+
+def test_build_datasets_rejects_unknown_objects(tmp_path):
+    result = _run("build_datasets.py", "--objects=apple,teapot", f"--out={tmp_path}")
+    assert result.returncode != 0 and "unknown objects ['teapot']" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_build_synergy_writes_tables_figures_and_a_bundle_and_resumes(data_dir, tmp_path):
+    args = [f"--data={data_dir}", f"--workdir={tmp_path}", "--objects=apple", "--z_dims=4",
+            "--iterations=52", "--batch_clouds=2", "--field_points=32", "--eval_clouds=1",
+            "--eval_points=64", "--regressor_iterations=20"]
+    first = _run("build_synergy.py", *args)
+    assert first.returncode == 0, first.stderr
+    assert "CNF z=4" in first.stdout and "cloud PCA k=4" in first.stdout
+    assert "| **worst** |" in first.stdout
+    for name in ("table1.md", "regressor_errors.md", "figure3.png", "figure4.png",
+                 "build.json"):
+        assert (tmp_path / name).exists(), name
+    row = json.loads((tmp_path / "apple" / "z4" / "cnf.json").read_text())
+    assert row["early"] is not None and row["iterations"] == 52
+    bundle = synergy.load(tmp_path / "apple" / "z4" / "bundle", object_name="apple")
+    assert bundle.z_dim == 4
+    stamp = (tmp_path / "apple" / "z4" / "cnf.json").stat().st_mtime_ns
+    second = _run("build_synergy.py", *args)
+    assert second.returncode == 0, second.stderr
+    assert (tmp_path / "apple" / "z4" / "cnf.json").stat().st_mtime_ns == stamp  # not redone
+
+
+def test_build_synergy_needs_the_datasets(tmp_path):
+    result = _run("build_synergy.py", f"--data={tmp_path}", "--objects=apple")
+    assert result.returncode != 0 and "run launch/build_datasets.py" in result.stderr
