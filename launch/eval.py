@@ -46,7 +46,7 @@ def _policy(name, env, seed):
 
 
 def _checkpoint_policy(path):
-    """(task, action space, time limit, policy) of a training checkpoint."""
+    """(the run's TrainConfig as a dict, policy) of a training checkpoint."""
     from synergy_suite.agents.npg import training  # reads the pickle; no JAX needed
 
     if os.path.isdir(path):
@@ -58,15 +58,17 @@ def _checkpoint_policy(path):
     config = state["config"]
     policy = acting.NumpyPolicy(state["policy"])
     act = lambda timestep: policy.mean(acting.flatten_observation(timestep.observation))
-    return config["task"], config["action_space"], config["time_limit"], act
+    return config, act
 
 
 def main(argv):
     del argv
     if _CHECKPOINT.value:
-        task, action_space, time_limit, policy = _checkpoint_policy(_CHECKPOINT.value)
-        env = tasks.load(task, seed=_SEED.value, time_limit=time_limit,
-                         action_space=action_space)
+        config, policy = _checkpoint_policy(_CHECKPOINT.value)
+        task = config["task"]
+        env = tasks.load(task, seed=_SEED.value, time_limit=config["time_limit"],
+                         action_space=config["action_space"],
+                         synergy_dir=config.get("synergy_dir") or None)
         result = evaluation.evaluate(env, policy, _EPISODES.value, video_path=_VIDEO.value,
                                      video_episodes=_VIDEO_EPISODES.value,
                                      camera=_CAMERA.value)

@@ -23,7 +23,12 @@ _PRESET = flags.DEFINE_enum("preset", "default", list(config_lib.PRESETS),
                             "default: sized for ~1 hour on 2 cores; paper: 5000 iterations "
                             "x 200 episodes x horizon 1000. Explicit flags override it.")
 _TASK = flags.DEFINE_string("task", "relocate_flashlight", f"One of {', '.join(tasks.ALL)}.")
-_ACTION_SPACE = flags.DEFINE_string("action_space", "joints", "Action space of the task.")
+_ACTION_SPACE = flags.DEFINE_enum(
+    "action_space", "synergy", ["synergy", "synergy_closure", "pca", "joints"],
+    "synergy: z + arm/wrist, fingers = R(z) (the paper's method); synergy_closure: plus a "
+    "closure value; pca: 4 eigengrasps + arm/wrist; joints: 30 actuator commands.")
+_SYNERGY_DIR = flags.DEFINE_string("synergy_dir", "", "Synergy bundles (a bundle or a folder "
+                                   "of <object>_z4 bundles); default: the shipped ones.")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of everything in the run.")
 _ITERATIONS = flags.DEFINE_integer("iterations", None, "NPG iterations (preset).")
 _EPISODES = flags.DEFINE_integer("episodes_per_iteration", None, "Episodes per iteration.")
@@ -44,7 +49,8 @@ def config_from_flags() -> config_lib.TrainConfig:
     preset = config_lib.PRESETS[_PRESET.value]
     pick = lambda flag, key: flag.value if flag.value is not None else preset[key]
     return config_lib.TrainConfig(
-        task=_TASK.value, action_space=_ACTION_SPACE.value, seed=_SEED.value,
+        task=_TASK.value, action_space=_ACTION_SPACE.value, synergy_dir=_SYNERGY_DIR.value,
+        seed=_SEED.value,
         iterations=pick(_ITERATIONS, "iterations"),
         episodes_per_iteration=pick(_EPISODES, "episodes_per_iteration"),
         time_limit=pick(_TIME_LIMIT, "time_limit"), num_actors=_NUM_ACTORS.value,
@@ -58,7 +64,7 @@ def main(argv):
     del argv
     try:
         config = config_from_flags()
-        tasks.build_task(config.task, action_space=config.action_space)  # validates names
+        builder.make_env_factory(config)()  # validates names and loads the synergy bundle
     except (ValueError, TypeError) as e:
         raise app.UsageError(str(e)) from e
     workdir = _WORKDIR.value or os.path.join(

@@ -27,9 +27,10 @@ def _register(name, constructor, *tags):
 
 
 def _relocate(object_name):
-    def constructor(action_space="joints", **config_kwargs):
+    def constructor(action_space="joints", synergy_dir=None, **config_kwargs):
         return Relocate(objects.make(object_name), action_space=action_space,
-                        config=RelocateConfig(**config_kwargs))
+                        config=RelocateConfig(**config_kwargs), object_name=object_name,
+                        synergy_dir=synergy_dir)
     constructor.__name__ = f"relocate_{object_name}"
     constructor.__doc__ = f"Relocate the {object_name} ({objects.SPECS[object_name].note})."
     return constructor
@@ -55,7 +56,7 @@ def build_task(name: str, **task_kwargs) -> Relocate:
     try:
         return _CONSTRUCTORS[name](**task_kwargs)
     except TypeError as e:
-        fields = ["action_space"] + [f.name for f in dataclasses.fields(RelocateConfig)]
+        fields = ["action_space", "synergy_dir"] + [f.name for f in dataclasses.fields(RelocateConfig)]
         raise TypeError(f"bad task_kwargs for {name!r} ({e}); accepted: "
                         f"{', '.join(fields)}") from e
 
@@ -63,8 +64,9 @@ def build_task(name: str, **task_kwargs) -> Relocate:
 def load(name: str, seed=None, **task_kwargs) -> composer.Environment:
     """A composer.Environment for a registered task.
 
-    task_kwargs: `action_space` ("joints", ...) and any RelocateConfig field,
-    e.g. `time_limit=500`.
+    task_kwargs: `action_space` (joints, synergy, synergy_closure, pca),
+    `synergy_dir` (a bundle, or a folder of `<object>_z4` bundles; default: the
+    shipped ones) and any RelocateConfig field, e.g. `time_limit=500`.
     """
     return environment.make(build_task(name, **task_kwargs), seed=seed)
 

@@ -1,13 +1,20 @@
 """Action spaces: how a policy's action becomes the hand's 30 actuator controls.
 
 A task takes an action space by name. Each is a small object with the policy's
-action spec and a `to_control` map; the synergy spaces of later issues plug in
-here beside `joints`.
+action spec and a `to_control` map:
+- `joints`: the 30 normalized actuator commands (the paper's standard DRL);
+- `synergy`: a latent z plus the 8 arm and wrist commands; the fingers get
+  R(z), the regressor of the object's synergy bundle (the paper's method);
+- `synergy_closure`: `synergy` plus a closure c that blends the open hand
+  towards R(z) (our extension: the grasp data hold closed hands only);
+- `pca`: 4 joint-angle PCA synergies (eigengrasps) plus arm and wrist.
+Every policy output is in [-1, 1] (clipped), scaled to the range the synergy
+coordinates took on the training data. Decoding runs in NumPy.
 """
 
 import abc
 import math
-from typing import Dict, Sequence, Type
+from typing import Dict, Optional, Sequence, Type
 
 import numpy as np
 from dm_env import specs
@@ -18,7 +25,8 @@ class ActionSpace(abc.ABC):
 
     name: str
 
-    def __init__(self, control_ranges: np.ndarray, actuator_names: Sequence[str]):
+    def __init__(self, control_ranges: np.ndarray, actuator_names: Sequence[str],
+                 object_name: Optional[str] = None, synergy_dir=None):
         control_ranges = np.asarray(control_ranges, np.float64)
         self._low, self._high = control_ranges[:, 0], control_ranges[:, 1]
         self._mid = (self._low + self._high) / 2
@@ -76,7 +84,111 @@ class JointActionSpace(ActionSpace):
         return (np.asarray(control) - self._mid) / self._half_range
 
 
-ACTION_SPACES: Dict[str, Type[ActionSpace]] = {JointActionSpace.name: JointActionSpace}
+ARM_AND_WRIST = 8  # the first 8 actuators: arm mount (6) and wrist (2)
+
+
+def _scale(action, low, high):
+    """[-1, 1] (clipped) -> [low, high]."""
+    return low + (np.minimum(np.maximum(action, -1.0), 1.0) + 1.0) * 0.5 * (high - low)
+
+
+class _SynergyBase(ActionSpace):
+    """Shared by the synergy spaces: [synergy coordinates..., arm and wrist (8)]."""
+
+    def __init__(self, control_ranges, actuator_names, object_name=None, synergy_dir=None):
+        from synergy_suite.models import decoder as decoder_lib  # NumPy only
+        if object_name is None:
+            raise ValueError(f"the {self.name} action space needs the object's name to find "
+                             "its synergy bundle")
+        directory = (decoder_lib.default_bundle_dir(object_name) if synergy_dir is None
+                     else _bundle_in(synergy_dir, object_name))
+        self.decoder = decoder_lib.load_decoder(directory, object_name)
+        super().__init__(control_ranges, actuator_names)
+        self._finger_low = self._low[ARM_AND_WRIST:]
+        self._finger_high = self._high[ARM_AND_WRIST:]
+        self._open = np.clip(0.0, self._finger_low, self._finger_high)  # DAPG's open hand
+
+    synergy_size: int
+
+    def _make_spec(self):
+        names = [f"synergy_{i}" for i in range(self.synergy_size)] + list(
+            self._actuator_names[:ARM_AND_WRIST])
+        return specs.BoundedArray(shape=(len(names),), dtype=np.float64, minimum=-1.0,
+                                  maximum=1.0, name="\t".join(names))
+
+    def _fingers(self, synergy_action) -> np.ndarray:
+        """22 finger joint targets from the synergy part of the action."""
+        raise NotImplementedError
+
+    def to_control(self, action):
+        k = self.synergy_size
+        arm = action[k:]
+        control = np.empty(len(self._low))
+        control[:ARM_AND_WRIST] = self._mid[:ARM_AND_WRIST] + np.minimum(
+            np.maximum(arm, -1.0), 1.0) * self._half_range[:ARM_AND_WRIST]
+        control[ARM_AND_WRIST:] = np.minimum(np.maximum(
+            self._fingers(action[:k]), self._finger_low), self._finger_high)
+        return control
+
+
+def _bundle_in(synergy_dir, object_name):
+    """`synergy_dir` itself if it holds a bundle, else its `<object>_z4` folder."""
+    import pathlib
+    from synergy_suite.models import decoder as decoder_lib
+    root = pathlib.Path(synergy_dir)
+    if (root / decoder_lib.DECODER_FILE).exists():
+        return root
+    return decoder_lib.default_bundle_dir(object_name, root=root)
+
+
+class SynergyActionSpace(_SynergyBase):
+    """[z (z_dim), arm and wrist (8)]: fingers = R(z)."""
+
+    name = "synergy"
+
+    @property
+    def synergy_size(self):
+        return self.decoder.z_dim
+
+    def _latent(self, a):
+        return _scale(a, self.decoder.z_low, self.decoder.z_high)
+
+    def _fingers(self, synergy_action):
+        return self.decoder.joint_angles(self._latent(synergy_action))
+
+
+class SynergyClosureActionSpace(SynergyActionSpace):
+    """[z (z_dim), closure c, arm and wrist (8)]: fingers = open + c (R(z) - open)."""
+
+    name = "synergy_closure"
+
+    @property
+    def synergy_size(self):
+        return self.decoder.z_dim + 1
+
+    def _fingers(self, synergy_action):
+        closure = _scale(synergy_action[-1], 0.0, 1.0)
+        grasp = self.decoder.joint_angles(self._latent(synergy_action[:-1]))
+        return self._open + closure * (grasp - self._open)
+
+
+class EigengraspActionSpace(_SynergyBase):
+    """[4 eigengrasp coefficients, arm and wrist (8)]: fingers = mean + c V."""
+
+    name = "pca"
+
+    @property
+    def synergy_size(self):
+        return len(self.decoder.pca_components)
+
+    def _fingers(self, synergy_action):
+        return self.decoder.eigengrasp_angles(
+            _scale(synergy_action, self.decoder.pca_low, self.decoder.pca_high))
+
+
+ACTION_SPACES: Dict[str, Type[ActionSpace]] = {
+    space.name: space for space in (JointActionSpace, SynergyActionSpace,
+                                    SynergyClosureActionSpace, EigengraspActionSpace)}
 
 
 def check_name(name: str) -> str:

@@ -12,15 +12,18 @@ class TaskFactory:
     task: str
     time_limit: int
     action_space: str = "joints"
+    synergy_dir: str = ""  # "" = the shipped bundles
 
     def __call__(self):
         from synergy_suite import tasks  # imported in the worker, not at pickling
         return tasks.load(self.task, time_limit=self.time_limit,
-                          action_space=self.action_space)
+                          action_space=self.action_space,
+                          synergy_dir=self.synergy_dir or None)
 
 
 def make_env_factory(config: TrainConfig):
-    return TaskFactory(config.task, config.time_limit, config.action_space)
+    return TaskFactory(config.task, config.time_limit, config.action_space,
+                       config.synergy_dir)
 
 
 def environment_shapes(env):

@@ -34,7 +34,8 @@ class NPGConfig:
 class TrainConfig:
     """One training run: what to train on and for how long."""
     task: str = "relocate_flashlight"
-    action_space: str = "joints"
+    action_space: str = "synergy"  # the paper's method; "joints" is its standard DRL
+    synergy_dir: str = ""  # "" = the shipped synergy bundles
     seed: int = 0
     iterations: int = 1000
     episodes_per_iteration: int = 80

@@ -1,0 +1,61 @@
+"""What decoding a synergy action costs per control step, beside the step itself.
+
+For each action space on one task, in one run: the mean time of
+`action_space.to_control` (the decoding: R(z) for the synergy spaces) and of a
+whole `env.step` with random actions, and their ratio (target: < 10 %).
+
+    python benchmarks/action_decoding.py --out=results/action_decoding.md
+"""
+
+import time
+
+import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
+import numpy as np
+from absl import app, flags
+
+from synergy_suite import fileio, tasks
+from synergy_suite.tasks import action_spaces
+
+_TASK = flags.DEFINE_string("task", "relocate_apple", "Task.")
+_STEPS = flags.DEFINE_integer("steps", 2000, "Control steps per measurement.")
+_REPEATS = flags.DEFINE_integer("repeats", 3, "Measurements per space (best is kept).")
+_OUT = flags.DEFINE_string("out", None, "Also write the report to this markdown file.")
+
+
+def measure(space: str, steps: int, repeats: int):
+    env = tasks.load(_TASK.value, seed=0, action_space=space, time_limit=10 ** 6)
+    env.reset()
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps,) + env.action_spec().shape)
+    decode, step = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for a in actions:
+            env.task.action_space.to_control(a)
+        decode.append((time.perf_counter() - start) / steps)
+        start = time.perf_counter()
+        for a in actions:
+            env.step(a)
+        step.append((time.perf_counter() - start) / steps)
+    return min(decode), min(step)
+
+
+def main(argv):
+    del argv
+    lines = [f"Action decoding vs environment step on {_TASK.value} "
+             f"({_STEPS.value} random actions, best of {_REPEATS.value}):", "",
+             "| action space | decode (us) | env step (us) | decode / step |",
+             "|---|---|---|---|"]
+    for space in action_spaces.ACTION_SPACES:
+        decode, step = measure(space, _STEPS.value, _REPEATS.value)
+        lines.append(f"| {space} | {1e6 * decode:.1f} | {1e6 * step:.1f} | "
+                     f"{100 * decode / step:.1f} % |")
+        print(lines[-1], flush=True)
+    report = "\n".join(lines) + "\n"
+    print(report)
+    if _OUT.value:
+        fileio.atomic_write(_OUT.value, report.encode())
+
+
+if __name__ == "__main__":
+    app.run(main)

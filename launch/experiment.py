@@ -1,0 +1,90 @@
+"""The synergy-vs-standard experiment: the paper's Table 2 and Figure 5, on a budget.
+
+    python launch/experiment.py --out=results/experiment
+
+Trains every (object, action space, seed) with NPG in --workdir (one folder per
+run; a rerun resumes unfinished runs and skips finished ones), then writes to
+--out: table2.md and results.csv (final deterministic success on
+--eval_episodes episodes, the paper's numbers beside), figure5.png (learning
+curves) and frames_<object>.png (one episode per action space).
+"""
+
+import csv
+import io
+import json
+import os
+import platform
+import time
+
+import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loads
+from absl import app, flags
+
+from synergy_suite import fileio
+from synergy_suite.agents import experiment
+from synergy_suite.tasks import action_spaces, objects
+
+_OUT = flags.DEFINE_string("out", "results/experiment", "Tables and figures.")
+_WORKDIR = flags.DEFINE_string("workdir", "runs/experiment", "One folder per run.")
+_OBJECTS = flags.DEFINE_list("objects", list(objects.NAMES), "Objects.")
+_SPACES = flags.DEFINE_list("action_spaces", ["synergy", "joints"], "Action spaces.")
+_SEEDS = flags.DEFINE_list("seeds", ["0"], "Seeds.")
+_ITERATIONS = flags.DEFINE_integer("iterations", 50, "NPG iterations per run.")
+_EPISODES = flags.DEFINE_integer("episodes_per_iteration", 40, "Episodes per iteration.")
+_TIME_LIMIT = flags.DEFINE_integer("time_limit", 200, "Steps per episode.")
+_EVAL_EVERY = flags.DEFINE_integer("eval_every", 10, "Evaluate every N iterations.")
+_EVAL_EPISODES = flags.DEFINE_integer("eval_episodes", 100, "Final evaluation episodes.")
+_NUM_ACTORS = flags.DEFINE_integer("num_actors", 2, "Actor processes.")
+_SYNERGY_DIR = flags.DEFINE_string("synergy_dir", "", "Synergy bundles (default: shipped).")
+_FRAMES = flags.DEFINE_bool("frames", True, "Render a frame strip per object.")
+
+
+def config_from_flags() -> experiment.ExperimentConfig:
+    unknown = [o for o in _OBJECTS.value if o not in objects.NAMES]
+    if unknown:
+        raise app.UsageError(f"unknown objects {unknown}; known: {', '.join(objects.NAMES)}")
+    try:
+        for space in _SPACES.value:
+            action_spaces.check_name(space)
+        seeds = tuple(int(s) for s in _SEEDS.value)
+    except ValueError as e:
+        raise app.UsageError(str(e))
+    return experiment.ExperimentConfig(
+        workdir=_WORKDIR.value, objects=tuple(_OBJECTS.value),
+        action_spaces=tuple(_SPACES.value), seeds=seeds, iterations=_ITERATIONS.value,
+        episodes_per_iteration=_EPISODES.value, time_limit=_TIME_LIMIT.value,
+        eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
+        num_actors=_NUM_ACTORS.value, synergy_dir=_SYNERGY_DIR.value)
+
+
+def main(argv):
+    del argv
+    config = config_from_flags()
+    start = time.time()
+    results = []
+    for k, (name, space, seed) in enumerate(config.runs()):
+        print(f"[{k + 1}/{len(config.runs())}] {name} {space} seed {seed}", flush=True)
+        results.append(experiment.run_one(config, name, space, seed))
+    wall = time.time() - start
+    os.makedirs(_OUT.value, exist_ok=True)
+    table = experiment.table2(config, results)
+    fileio.atomic_write(os.path.join(_OUT.value, "table2.md"), table.encode())
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(results[0]))
+    writer.writeheader()
+    writer.writerows(results)
+    fileio.atomic_write(os.path.join(_OUT.value, "results.csv"), buffer.getvalue().encode())
+    experiment.figure5(config, os.path.join(_OUT.value, "figure5.png"))
+    if _FRAMES.value:
+        for name in config.objects:
+            experiment.frame_strip(config, name, os.path.join(_OUT.value, f"frames_{name}.png"))
+    fileio.atomic_write(os.path.join(_OUT.value, "experiment.json"), json.dumps(dict(
+        config={k: list(v) if isinstance(v, tuple) else v
+                for k, v in vars(config).items()},
+        steps_per_run=config.steps_per_run, wall_seconds_this_session=wall,
+        machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"),
+        indent=1).encode())
+    print(table)
+
+
+if __name__ == "__main__":
+    app.run(main)

@@ -1,0 +1,204 @@
+"""The synergy-vs-standard experiment (the paper's Table 2 and Figure 5).
+
+One NPG run per (object, action space, seed), each in its own workdir, so the
+training loop's checkpoints make every run resumable and a finished run (its
+`result.json`) is never repeated. The final evaluation is the training loop's
+last one: the deterministic (mean) policy on `eval_episodes` seeded episodes.
+"""
+
+import csv
+import dataclasses
+import io
+import json
+import os
+import time
+from typing import Dict, List, Sequence
+
+import numpy as np
+
+from synergy_suite import fileio
+from synergy_suite.agents.npg import config as config_lib, training
+from synergy_suite.tasks import objects
+
+# The paper's Table 2: success % (mean, std over 3 seeds), 5000 x 200 x 1000 steps.
+PAPER_TABLE2 = {
+    "apple": {"joints": (85.33, 6.03), "synergy": (93.66, 2.08)},
+    "banana": {"joints": (80.67, 8.33), "synergy": (90.00, 4.73)},
+    "hammer": {"joints": (92.33, 6.51), "synergy": (95.33, 4.13)},
+    "lightbulb": {"joints": (21.67, 6.31), "synergy": (86.50, 5.51)},
+    "flashlight": {"joints": (9.00, 1.73), "synergy": (88.16, 2.52)},
+    "camera": {"joints": (15.00, 1.53), "synergy": (76.67, 4.62)},
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class ExperimentConfig:
+    workdir: str = "runs/experiment"
+    objects: Sequence[str] = objects.NAMES
+    action_spaces: Sequence[str] = ("synergy", "joints")
+    seeds: Sequence[int] = (0,)
+    iterations: int = 50
+    episodes_per_iteration: int = 40
+    time_limit: int = 200
+    eval_every: int = 10
+    eval_episodes: int = 100
+    num_actors: int = 2
+    executor: str = "process"
+    synergy_dir: str = ""
+
+    @property
+    def steps_per_run(self) -> int:
+        return self.iterations * self.episodes_per_iteration * self.time_limit
+
+    def run_config(self, object_name: str, action_space: str, seed: int):
+        return config_lib.TrainConfig(
+            task=f"relocate_{object_name}", action_space=action_space,
+            synergy_dir=self.synergy_dir, seed=seed, iterations=self.iterations,
+            episodes_per_iteration=self.episodes_per_iteration, time_limit=self.time_limit,
+            num_actors=self.num_actors, executor=self.executor, eval_every=self.eval_every,
+            eval_episodes=self.eval_episodes)
+
+    def run_dir(self, object_name, action_space, seed) -> str:
+        return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
+
+    def runs(self):
+        return [(o, a, s) for o in self.objects for a in self.action_spaces for s in self.seeds]
+
+
+def result_path(run_dir: str) -> str:
+    return os.path.join(run_dir, "result.json")
+
+
+def run_one(config: ExperimentConfig, object_name, action_space, seed,
+            progress: bool = True, stop_after=None) -> Dict:
+    """Trains (or resumes) one run; returns its result (read back if already done)."""
+    run_dir = config.run_dir(object_name, action_space, seed)
+    path = result_path(run_dir)
+    if os.path.exists(path):
+        with open(path) as f:
+            return json.load(f)
+    start = time.time()
+    loop = training.TrainingLoop(config.run_config(object_name, action_space, seed), run_dir,
+                                 progress=progress)
+    try:
+        history = loop.run(stop_after=stop_after)
+    finally:
+        loop.close()
+    if loop.iteration < config.iterations:  # stopped early: no result yet
+        return {}
+    last = history[-1]
+    result = dict(object=object_name, action_space=action_space, seed=seed,
+                  success_rate=last["eval_success_rate"], eval_return=last["eval_return"],
+                  env_steps=int(last["env_steps"]), wall_seconds_last_session=time.time() - start,
+                  sampling_seconds=float(sum(r["time_sampling"] for r in history)))
+    fileio.atomic_write(path, json.dumps(result, indent=1).encode())
+    return result
+
+
+def load_history(run_dir: str) -> List[Dict[str, float]]:
+    with open(os.path.join(run_dir, "progress.csv")) as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def table2(config: ExperimentConfig, results: List[Dict]) -> str:
+    """Markdown: success % mean +- std over seeds, ours beside the paper's."""
+    lines = [f"Success % of the deterministic policy on {config.eval_episodes} episodes; "
+             f"budget {config.steps_per_run:,} env steps per policy ({config.iterations} "
+             f"iterations x {config.episodes_per_iteration} episodes x horizon "
+             f"{config.time_limit}); seeds {list(config.seeds)}. Paper: 5000 x 200 x 1000 "
+             "(10^9 steps), 3 seeds.", ""]
+    header = "| object | " + " | ".join(
+        f"{a} (ours) | {a} (paper)" if a in ("joints", "synergy") else f"{a} (ours)"
+        for a in config.action_spaces) + " |"
+    lines += [header, "|---" * (header.count("|") - 1) + "|"]
+    means = {a: [] for a in config.action_spaces}
+    for name in config.objects:
+        cells = []
+        for space in config.action_spaces:
+            rates = [100 * r["success_rate"] for r in results
+                     if r.get("object") == name and r.get("action_space") == space]
+            if rates:
+                means[space].append(np.mean(rates))
+                cells.append(f"{np.mean(rates):.1f} ± {np.std(rates):.1f} (n={len(rates)})")
+            else:
+                cells.append("not run")
+            if space in ("joints", "synergy"):
+                mean, std = PAPER_TABLE2[name][space]
+                cells.append(f"{mean:.2f} ± {std:.2f}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    paper_mean = {s: np.mean([PAPER_TABLE2[o][s][0] for o in PAPER_TABLE2])
+                  for s in ("joints", "synergy")}
+    cells = []
+    for space in config.action_spaces:
+        cells.append(f"{np.mean(means[space]):.1f}" if means[space] else "—")
+        if space in paper_mean:
+            cells.append(f"{paper_mean[space]:.2f}")
+    lines.append("| **mean** | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def figure5(config: ExperimentConfig, path: str):
+    """Per action space: mean +- std over objects and seeds of return and success vs steps."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    figure, (ax_return, ax_success) = plt.subplots(1, 2, figsize=(11, 4))
+    for k, space in enumerate(config.action_spaces):
+        curves = []
+        for name in config.objects:
+            for seed in config.seeds:
+                run_dir = config.run_dir(name, space, seed)
+                if os.path.exists(os.path.join(run_dir, "progress.csv")):
+                    curves.append(load_history(run_dir))
+        if not curves:
+            continue
+        length = min(len(c) for c in curves)
+        steps = np.array([r["env_steps"] for r in curves[0][:length]])
+        returns = np.array([[r["mean_return"] for r in c[:length]] for c in curves])
+        success = 100 * np.array([[r["success_rate"] for r in c[:length]] for c in curves])
+        for axis, values in ((ax_return, returns), (ax_success, success)):
+            mean, std = values.mean(axis=0), values.std(axis=0)
+            axis.plot(steps, mean, color=f"C{k}", label=f"{space} ({len(curves)} runs)")
+            axis.fill_between(steps, mean - std, mean + std, color=f"C{k}", alpha=0.2)
+    ax_return.set(xlabel="environment steps", ylabel="episode return (sampled)")
+    ax_success.set(xlabel="environment steps", ylabel="success rate % (sampled)",
+                   ylim=(-2, 102))
+    for axis in (ax_return, ax_success):
+        axis.grid(alpha=0.3)
+        axis.legend()
+    figure.suptitle(f"Figure 5 analogue: mean ± std over objects and seeds "
+                    f"({config.steps_per_run:,} steps per policy)")
+    figure.tight_layout()
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=90)
+    plt.close(figure)
+    fileio.atomic_write(path, buffer.getvalue())
+
+
+def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: int = 6,
+                size: int = 200, seed: int = 0):
+    """Rows: each action space's final policy; columns: frames of one episode."""
+    from PIL import Image
+    from synergy_suite import tasks
+    from synergy_suite.agents.npg import acting
+    rows = []
+    for space in config.action_spaces:
+        run_dir = config.run_dir(object_name, space, config.seeds[0])
+        state = training.load_checkpoint(os.path.join(run_dir, training.CHECKPOINT_NAME))
+        policy = acting.NumpyPolicy(state["policy"])
+        env = tasks.load(f"relocate_{object_name}", seed=seed, time_limit=config.time_limit,
+                         action_space=space, synergy_dir=config.synergy_dir or None)
+        timestep = env.reset()
+        shots = set(np.linspace(0, config.time_limit - 1, frames).astype(int).tolist())
+        images = []
+        for t in range(config.time_limit):
+            if t in shots:
+                images.append(env.physics.render(size, size, camera_id="fixed"))
+            timestep = env.step(policy.mean(acting.flatten_observation(timestep.observation)))
+            if timestep.last():
+                break
+        while len(images) < frames:
+            images.append(images[-1])
+        rows.append(np.concatenate(images, axis=1))
+    with fileio.atomic_output(path) as tmp:
+        Image.fromarray(np.concatenate(rows, axis=0)).save(tmp, format="PNG", optimize=True)

@@ -1,0 +1,73 @@
+"""The synergy, synergy_closure and pca action spaces on every task (shipped bundles)."""
+
+import numpy as np
+import pytest
+
+from synergy_suite import tasks
+from synergy_suite.models import decoder
+from synergy_suite.tasks import action_spaces
+
+SPACES = ("synergy", "synergy_closure", "pca")
+
+
+@pytest.mark.parametrize("space", SPACES)
+@pytest.mark.parametrize("name", tasks.ALL)
+def test_spec_and_decoding(name, space):
+    env = tasks.load(name, seed=0, action_space=space, time_limit=20)
+    env.reset()
+    object_name = name.split("_", 1)[1]
+    numpy_decoder = decoder.load_decoder(decoder.default_bundle_dir(object_name), object_name)
+    spec = env.action_spec()
+    synergy_size = {"synergy": numpy_decoder.z_dim, "synergy_closure": numpy_decoder.z_dim + 1,
+                    "pca": 4}[space]
+    assert spec.shape == (synergy_size + 8,)
+    assert np.all(spec.minimum == -1.0) and np.all(spec.maximum == 1.0)
+    space_object = env.task.action_space
+    ranges = env.task.hand.control_ranges(env.physics)
+    action = np.random.default_rng(0).uniform(-1, 1, spec.shape)
+    control = space_object.to_control(action)
+    assert control.shape == (30,)
+    assert np.all(control >= ranges[:, 0]) and np.all(control <= ranges[:, 1])
+    if space == "synergy":  # the fingers follow R(z), z scaled from [-1, 1]
+        z = numpy_decoder.z_low + (action[:4] + 1) / 2 * (numpy_decoder.z_high
+                                                          - numpy_decoder.z_low)
+        expected = np.clip(numpy_decoder.joint_angles(z), ranges[8:, 0], ranges[8:, 1])
+        np.testing.assert_allclose(control[8:], expected)
+    if space == "synergy_closure":  # closure -1 -> the open hand, +1 -> R(z)
+        open_action, closed_action = action.copy(), action.copy()
+        open_action[numpy_decoder.z_dim] = -1.0
+        closed_action[numpy_decoder.z_dim] = 1.0
+        np.testing.assert_allclose(space_object.to_control(open_action)[8:],
+                                   np.clip(0.0, ranges[8:, 0], ranges[8:, 1]))
+        z = numpy_decoder.z_low + (action[:4] + 1) / 2 * (numpy_decoder.z_high
+                                                          - numpy_decoder.z_low)
+        np.testing.assert_allclose(
+            space_object.to_control(closed_action)[8:],
+            np.clip(numpy_decoder.joint_angles(z), ranges[8:, 0], ranges[8:, 1]))
+    timestep = env.step(action)
+    assert np.isfinite(timestep.reward)
+    with pytest.raises(ValueError, match="non-finite"):
+        env.step(np.full(spec.shape, np.nan))
+
+
+def test_synergy_rollout_is_deterministic_for_a_seed():
+    def rollout():
+        env = tasks.load("relocate_banana", seed=3, action_space="synergy", time_limit=30)
+        timestep = env.reset()
+        rng = np.random.default_rng(3)
+        rewards = []
+        while not timestep.last():
+            timestep = env.step(rng.uniform(-1, 1, env.action_spec().shape))
+            rewards.append(timestep.reward)
+        return np.array(rewards), env.physics.data.qpos.copy()
+    (r1, q1), (r2, q2) = rollout(), rollout()
+    np.testing.assert_array_equal(r1, r2)
+    np.testing.assert_array_equal(q1, q2)
+
+
+def test_missing_bundles_and_unknown_spaces_are_clear_errors(tmp_path):
+    with pytest.raises(decoder.SynergyError, match="missing"):
+        tasks.load("relocate_apple", action_space="synergy", synergy_dir=str(tmp_path)).reset()
+    with pytest.raises(ValueError, match="unknown action space 'eigen'.*pca"):
+        tasks.load("relocate_apple", action_space="eigen")
+    assert set(SPACES) | {"joints"} == set(action_spaces.ACTION_SPACES)
