@@ -81,6 +81,8 @@ def main(argv):
         config={k: list(v) if isinstance(v, tuple) else v
                 for k, v in vars(config).items()},
         steps_per_run=config.steps_per_run, wall_seconds_this_session=wall,
+        # per run: the wall time of the session that finished it
+        run_wall_seconds=sum(r.get("wall_seconds_last_session", 0.0) for r in results),
         machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"),
         indent=1).encode())
     print(table)

@@ -153,15 +153,15 @@ def figure5(config: ExperimentConfig, path: str):
         if not curves:
             continue
         length = min(len(c) for c in curves)
-        steps = np.array([r["env_steps"] for r in curves[0][:length]])
+        steps = np.array([r["env_steps"] for r in curves[0][:length]]) / 1e6
         returns = np.array([[r["mean_return"] for r in c[:length]] for c in curves])
         success = 100 * np.array([[r["success_rate"] for r in c[:length]] for c in curves])
         for axis, values in ((ax_return, returns), (ax_success, success)):
             mean, std = values.mean(axis=0), values.std(axis=0)
             axis.plot(steps, mean, color=f"C{k}", label=f"{space} ({len(curves)} runs)")
             axis.fill_between(steps, mean - std, mean + std, color=f"C{k}", alpha=0.2)
-    ax_return.set(xlabel="environment steps", ylabel="episode return (sampled)")
-    ax_success.set(xlabel="environment steps", ylabel="success rate % (sampled)",
+    ax_return.set(xlabel="environment steps (millions)", ylabel="episode return (sampled)")
+    ax_success.set(xlabel="environment steps (millions)", ylabel="success rate % (sampled)",
                    ylim=(-2, 102))
     for axis in (ax_return, ax_success):
         axis.grid(alpha=0.3)
@@ -178,7 +178,7 @@ def figure5(config: ExperimentConfig, path: str):
 def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: int = 6,
                 size: int = 200, seed: int = 0):
     """Rows: each action space's final policy; columns: frames of one episode."""
-    from PIL import Image
+    from PIL import Image, ImageDraw
     from synergy_suite import tasks
     from synergy_suite.agents.npg import acting
     rows = []
@@ -199,6 +199,8 @@ def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: i
                 break
         while len(images) < frames:
             images.append(images[-1])
-        rows.append(np.concatenate(images, axis=1))
+        row = Image.fromarray(np.concatenate(images, axis=1))
+        ImageDraw.Draw(row).text((6, 6), f"{object_name}: {space} policy", fill=(0, 0, 0))
+        rows.append(np.asarray(row))
     with fileio.atomic_output(path) as tmp:
         Image.fromarray(np.concatenate(rows, axis=0)).save(tmp, format="PNG", optimize=True)
