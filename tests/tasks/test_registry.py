@@ -18,7 +18,7 @@ def test_unknown_task_lists_the_known_ones():
 
 
 def test_bad_task_kwargs_name_the_accepted_ones():
-    with pytest.raises(TypeError, match="accepted: action_space, time_limit"):
+    with pytest.raises(TypeError, match="accepted: action_space, synergy_dir, time_limit"):
         tasks.load("relocate_apple", time_limt=10)
     with pytest.raises(ValueError, match="time_limit must be a positive"):
         tasks.load("relocate_apple", time_limit=0)
