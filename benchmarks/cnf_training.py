@@ -4,7 +4,6 @@ for both objectives side by side (same encoder, field, batch and points).
     python benchmarks/cnf_training.py --out=results/cnf_benchmark.md
 """
 
-import dataclasses
 import time
 
 import synergy_suite  # noqa: F401

@@ -21,7 +21,6 @@ import dataclasses
 import functools
 import json
 import multiprocessing
-import os
 import pathlib
 import time
 from typing import Dict, List, Optional, Sequence
@@ -31,7 +30,7 @@ import tqdm
 
 from synergy_suite import fileio
 from synergy_suite.data import contactdb, datasets, grasps
-from synergy_suite.tasks import adroit, objects
+from synergy_suite.tasks import objects
 
 CHUNK_FORMAT_VERSION = 1
 

@@ -1,6 +1,5 @@
 """Tables and figures of a synergy build: Table 1, the regressor errors, Figures 3 and 4."""
 
-import pathlib
 from typing import Dict, List
 
 import numpy as np

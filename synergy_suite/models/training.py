@@ -11,7 +11,7 @@ R(z) on frozen encoder codes. One jitted step function each, built once.
 import dataclasses
 import os
 import time
-from typing import Callable, Dict, List, Optional
+from typing import Callable, Optional
 
 import jax
 import jax.numpy as jnp

@@ -3,9 +3,6 @@
 import dataclasses
 import os
 
-import numpy as np
-import pytest
-
 from synergy_suite.agents import experiment
 
 CONFIG = experiment.ExperimentConfig(

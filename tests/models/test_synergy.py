@@ -3,11 +3,9 @@
 import json
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from synergy_suite import tasks
 from synergy_suite.models import decoder, pca, synergy
 from synergy_suite.tasks import objects
 
