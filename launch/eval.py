@@ -6,8 +6,12 @@
 
     python launch/eval.py --checkpoint=runs/relocate_apple_joints_seed0/checkpoint.pkl
 
+    python launch/eval.py --task=all --policy=scripted --action_space=synergy_closure
+
 Policies: `random` (uniform actions), `zero` (the all-zeros action, which
-commands every actuator's mid-range) and `home` (holds the start pose); or a
+commands every actuator's mid-range), `home` (holds the start pose; joints
+only), `scripted` (hover, descend, close, carry: what the action space allows
+before any learning, from privileged state; `tasks/scripted_policy.py`); or a
 trained NPG checkpoint (its deterministic mean policy, on its own task).
 """
 
@@ -21,7 +25,10 @@ from synergy_suite.agents.npg import acting
 
 _TASK = flags.DEFINE_string("task", "relocate_flashlight",
                             f"Task name, or 'all'. Known: {', '.join(tasks.ALL)}.")
-_POLICY = flags.DEFINE_enum("policy", "random", ["random", "zero", "home"], "Policy.")
+_POLICY = flags.DEFINE_enum("policy", "random", ["random", "zero", "home", "scripted"],
+                            "Policy.")
+_ACTION_SPACE = flags.DEFINE_enum("action_space", "joints", list(tasks.ACTION_SPACES),
+                                  "Action space of the task (a checkpoint brings its own).")
 _EPISODES = flags.DEFINE_integer("episodes", 100, "Episodes per task.")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of the environment and the policy.")
 _TIME_LIMIT = flags.DEFINE_integer("time_limit", 200, "Control steps per episode.")
@@ -39,6 +46,11 @@ def _policy(name, env, seed):
         return evaluation.random_policy(spec, seed)
     if name == "zero":
         return evaluation.constant_policy(spec.generate_value())
+    if name == "scripted":
+        from synergy_suite.tasks import scripted_policy
+        return scripted_policy.ScriptedRelocatePolicy(env)
+    if env.task.action_space.name != "joints":
+        raise app.UsageError("--policy=home needs --action_space=joints")
     env.reset()  # compiles the model, so the home controls are known
     task = env.task
     return evaluation.constant_policy(
@@ -77,7 +89,8 @@ def main(argv):
     names = tasks.ALL if _TASK.value == "all" else [_TASK.value]
     for name in names:
         try:
-            env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value)
+            env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value,
+                             action_space=_ACTION_SPACE.value)
         except ValueError as e:  # unknown task, bad time limit: say so, no traceback
             raise app.UsageError(str(e)) from e
         video = _VIDEO.value
@@ -87,7 +100,8 @@ def main(argv):
         result = evaluation.evaluate(
             env, _policy(_POLICY.value, env, _SEED.value), _EPISODES.value,
             video_path=video, video_episodes=_VIDEO_EPISODES.value, camera=_CAMERA.value)
-        print(f"{name}  policy={_POLICY.value}  {result.summary()}", flush=True)
+        print(f"{name}  policy={_POLICY.value}  action_space={_ACTION_SPACE.value}  "
+              f"{result.summary()}", flush=True)
         if video:
             print(f"video: {video}")
 

@@ -99,17 +99,6 @@ def densified_mesh(prop) -> trimesh.Trimesh:
     return trimesh.Trimesh(vertices, faces, process=False)
 
 
-def grasp_center(prop) -> np.ndarray:
-    """Where to aim the grasp, in the body frame: the centre of mass if it lies in
-    the object, else the nearest surface vertex (a banana's COM is in the air)."""
-    com = np.zeros(3)  # the body frame sits at the centre of mass
-    for part in prop.collision_parts:
-        if np.all(np.einsum("ij,ij->i", part.face_normals, com - part.triangles[:, 0]) <= 0):
-            return com
-    vertices = np.concatenate([p.vertices for p in prop.collision_parts])
-    return vertices[np.argmin(np.linalg.norm(vertices - com, axis=1))]
-
-
 def _segment_distance(points, a, b):
     ab = b - a
     t = np.clip(((points - a) @ ab) / max(ab @ ab, 1e-12), 0.0, 1.0)
@@ -175,7 +164,7 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
                   quaternion=quat)
     physics.forward()
     start = prop.get_pose(physics)[0].copy()
-    center = start + _quat_to_matrix(quat) @ grasp_center(prop)
+    center = start + _quat_to_matrix(quat) @ scripted.grasp_center(prop)
 
     q = scripted.place_grasp_point(
         physics, hand, center + np.array([0.0, -params["set_back"], params["height"]]))

@@ -46,6 +46,17 @@ class ActionSpace(abc.ABC):
     def to_control(self, action: np.ndarray) -> np.ndarray:
         """Actuator controls (one per actuator, inside their ranges)."""
 
+    def arm_action(self, arm_and_wrist_control) -> np.ndarray:
+        """The normalized action part that commands these 8 arm and wrist controls.
+
+        Every space puts the arm and wrist last, normalized as DAPG does, so a
+        scripted controller can steer the arm the same way in all of them.
+        """
+        control = np.asarray(arm_and_wrist_control, np.float64)
+        k = ARM_AND_WRIST
+        return (np.clip(control, self._low[:k], self._high[:k]) - self._mid[:k]) / (
+            self._half_range[:k])
+
     def validate(self, action) -> np.ndarray:
         """The action as a float array, or a ValueError naming what is wrong."""
         action = np.asarray(action, dtype=np.float64)
@@ -119,6 +130,21 @@ class _SynergyBase(ActionSpace):
     def _fingers(self, synergy_action) -> np.ndarray:
         """22 finger joint targets from the synergy part of the action."""
         raise NotImplementedError
+
+    def finger_targets(self, synergy_action) -> np.ndarray:
+        """The 22 finger controls this synergy action commands (inside their ranges)."""
+        return np.clip(self._fingers(np.asarray(synergy_action, np.float64)),
+                       self._finger_low, self._finger_high)
+
+    @property
+    def open_fingers(self) -> np.ndarray:
+        """DAPG's open hand: the finger controls of the home pose."""
+        return self._open.copy()
+
+    @property
+    def finger_ranges(self) -> np.ndarray:
+        """(22, 2) control range of each finger actuator."""
+        return np.stack([self._finger_low, self._finger_high], axis=1)
 
     def to_control(self, action):
         k = self.synergy_size

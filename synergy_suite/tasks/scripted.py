@@ -32,21 +32,52 @@ class TopGrasp:
     hold_steps: int = 100
 
 
+def grasp_center(prop) -> np.ndarray:
+    """Where to aim the grasp, in the body frame: the centre of mass if it lies in
+    the object, else the nearest surface vertex (a banana's COM is in the air)."""
+    com = np.zeros(3)  # the body frame sits at the centre of mass
+    for part in prop.collision_parts:
+        if np.all(np.einsum("ij,ij->i", part.face_normals, com - part.triangles[:, 0]) <= 0):
+            return com
+    vertices = np.concatenate([p.vertices for p in prop.collision_parts])
+    return vertices[np.argmin(np.linalg.norm(vertices - com, axis=1))]
+
+
+def solve_arm(physics, hand, target, joints=PLACING_JOINTS) -> np.ndarray:
+    """The 6 arm joint positions that put `S_grasp` at `target`; physics is untouched.
+
+    IK over `joints` (the rest keep their positions), clipped to the joint
+    ranges (dm_control's IK ignores them).
+    """
+    result = inverse_kinematics.qpos_from_site_pose(
+        physics, hand.palm_site.full_identifier, target_pos=target,
+        joint_names=[f"{hand.mjcf_model.model}/{j}" for j in joints],
+        tol=1e-4, max_steps=200, inplace=False)
+    arm = physics.bind(hand.arm_joints)
+    return np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
+
+
 def place_grasp_point(physics, hand, target) -> np.ndarray:
     """Moves the arm (kinematically) so the grasp point `S_grasp` is at `target`.
 
     IK over the joints that reach down, clipped to the joint ranges (dm_control's
     IK ignores them); returns the 6 arm joint positions.
     """
-    result = inverse_kinematics.qpos_from_site_pose(
-        physics, hand.palm_site.full_identifier, target_pos=target,
-        joint_names=[f"{hand.mjcf_model.model}/{j}" for j in PLACING_JOINTS],
-        tol=1e-4, max_steps=200, inplace=False)
-    arm = physics.bind(hand.arm_joints)
-    q = np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
-    physics.data.qpos[arm.qposadr] = q
+    q = solve_arm(physics, hand, target)
+    physics.data.qpos[physics.bind(hand.arm_joints).qposadr] = q
     physics.forward()
     return q
+
+
+def closed_hand(open_control: np.ndarray, ranges: np.ndarray, closure: float) -> np.ndarray:
+    """The 30 controls of a power grasp: fingers flexed by `closure`, thumb opposed."""
+    closed = np.array(open_control, np.float64)
+    for i, name in enumerate(adroit.ACTUATORS):
+        if name[2:4] in ("FF", "MF", "RF", "LF") and name[4:] in _CLOSING_JOINTS:
+            closed[i] = closure * ranges[i, 1]
+        elif name in THUMB_OPPOSED:
+            closed[i] = THUMB_OPPOSED[name]
+    return closed
 
 
 def step(env, control):
@@ -67,12 +98,7 @@ def top_grasp_and_lift(env, grasp: TopGrasp = TopGrasp()) -> float:
     open_hand[:6] = q / SERVO_RATIO
     for _ in range(50):
         step(env, open_hand)
-    closed = open_hand.copy()
-    for i, name in enumerate(adroit.ACTUATORS):
-        if name[2:4] in ("FF", "MF", "RF", "LF") and name[4:] in _CLOSING_JOINTS:
-            closed[i] = grasp.closure * ranges[i, 1]
-        elif name in THUMB_OPPOSED:
-            closed[i] = THUMB_OPPOSED[name]
+    closed = closed_hand(open_hand, ranges, grasp.closure)
     for k in range(1, grasp.close_steps + 1):
         step(env, open_hand + (closed - open_hand) * k / grasp.close_steps)
     lifting = closed.copy()

@@ -67,3 +67,20 @@ def test_random_policy_is_seeded_and_in_bounds():
     assert np.all(np.abs(first) <= 1)
     with pytest.raises(ValueError, match="episodes must be at least 1"):
         evaluation.evaluate(tasks.load("relocate_apple"), a, episodes=0)
+
+
+def test_eval_runs_the_scripted_policy_in_a_synergy_space():
+    result = _run("--task=relocate_apple", "--policy=scripted",
+                  "--action_space=synergy_closure", "--episodes=2")
+    assert result.returncode == 0, result.stderr
+    line = [l for l in result.stdout.splitlines() if "success" in l][0]
+    assert "policy=scripted" in line and "action_space=synergy_closure" in line
+    assert "episodes 2" in line
+
+
+def test_eval_refuses_the_home_policy_outside_joint_space():
+    result = _run("--task=relocate_apple", "--policy=home", "--action_space=pca",
+                  "--episodes=1")
+    assert result.returncode != 0
+    assert "--policy=home needs --action_space=joints" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -1,0 +1,136 @@
+"""A scripted relocation policy that acts through any action space.
+
+Why: before any learning, it measures what each action space allows. One plan
+(hover over the object, descend, close the fingers, carry to the target) runs
+through every space; the arm is steered the same way in all of them, and only
+the fingers differ:
+- `joints`: the open hand blends into a scripted power grasp;
+- `synergy_closure`: z at the centre of the latent box, closure c from 0 to 1;
+- `synergy`, `pca`: these spaces decode no open hand, so the coordinates move
+  from the most open pose the space can decode (searched on a grid over
+  [-1, 1]^k) to the centre of the box.
+It reads the object and target positions from physics (privileged state), so
+it is a reference, not an agent.
+"""
+
+import dataclasses
+import itertools
+
+import mujoco
+import numpy as np
+
+from synergy_suite.tasks import adroit, scripted
+from synergy_suite.tasks.action_spaces import ARM_AND_WRIST
+
+
+@dataclasses.dataclass(frozen=True)
+class RelocatePlan:
+    set_back: float = 0.02  # m the grasp point sits behind the object (towards the arm)
+    hover: float = 0.08  # m above the grasp point while approaching
+    descend_at: int = 45  # control steps: hover until here, then descend
+    close_at: int = 70  # the fingers close from close_at to carry_at
+    carry_at: int = 90
+    ramp_steps: int = 20  # arm commands move linearly to each new goal (less overshoot)
+    integral_gain: float = 0.01  # per step, on the joint error: removes the servos' sag
+    replan_every: int = 10  # steps between IK solves while carrying
+    closure: float = 0.9  # joints: finger flexion of the power grasp
+    open_grid: int = 5  # grid points per synergy coordinate for the most open pose
+
+    def __post_init__(self):
+        if not 0 < self.descend_at < self.close_at < self.carry_at:
+            raise ValueError("need 0 < descend_at < close_at < carry_at, got "
+                             f"{self.descend_at}, {self.close_at}, {self.carry_at}")
+        if self.ramp_steps < 1 or self.replan_every < 1 or self.open_grid < 2:
+            raise ValueError("ramp_steps and replan_every must be >= 1, open_grid >= 2")
+
+
+def most_open_synergy(action_space, grid: int = 5) -> np.ndarray:
+    """The synergy action (on a grid) whose fingers are closest to the open hand."""
+    points = np.array(list(itertools.product(np.linspace(-1.0, 1.0, grid),
+                                             repeat=action_space.synergy_size)))
+    ranges = action_space.finger_ranges
+    width = ranges[:, 1] - ranges[:, 0]
+    flexion = [np.sum(np.abs(action_space.finger_targets(p) - action_space.open_fingers)
+                      / width) for p in points]
+    return points[int(np.argmin(flexion))]
+
+
+class ScriptedRelocatePolicy:
+    """Callable from a TimeStep to an action of `env`'s action space.
+
+    It keeps the episode's plan, so it belongs to one environment; a first
+    TimeStep starts a new plan.
+    """
+
+    def __init__(self, env, plan: RelocatePlan = RelocatePlan()):
+        self._env, self._plan = env, plan
+        self._space = env.task.action_space
+        self._open_synergy = None
+        if self._space.name in ("synergy", "pca"):
+            self._open_synergy = most_open_synergy(self._space, plan.open_grid)
+
+    def _fingers_action(self, closure: float, control: np.ndarray) -> np.ndarray:
+        """The whole action for arm and wrist `control` (8) and a closure in [0, 1]."""
+        space = self._space
+        if space.name == "joints":
+            full = self._home + closure * (self._closed - self._home)
+            full[:ARM_AND_WRIST] = control
+            return space.from_control(np.clip(full, self._ranges[:, 0], self._ranges[:, 1]))
+        size = space.synergy_size
+        if space.name == "synergy_closure":
+            synergy = np.append(np.zeros(size - 1), 2.0 * closure - 1.0)
+        else:
+            synergy = (1.0 - closure) * self._open_synergy  # to the centre, 0
+        return np.concatenate([synergy, space.arm_action(control)])
+
+    def _start(self):
+        physics, task, plan = self._env.physics, self._env.task, self._plan
+        hand = task.hand
+        self._ranges = hand.control_ranges(physics)
+        self._home = hand.home_control(physics)
+        self._closed = scripted.closed_hand(self._home, self._ranges, plan.closure)
+        position, quaternion = task.prop.get_pose(physics)
+        rotation = np.empty(9)
+        mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
+        center = position + rotation.reshape(3, 3) @ scripted.grasp_center(task.prop)
+        self._grasp_point = center + np.array([0.0, -plan.set_back, 0.0])
+        self._target = np.array(physics.bind(task.target_site).xpos)
+        self._step = 0
+        self._bias = np.zeros(6)
+        self._goal = None
+        self._set_goal(scripted.solve_arm(physics, hand,
+                                          self._grasp_point + [0.0, 0.0, plan.hover]))
+
+    def _set_goal(self, q, restart_ramp=True):
+        if restart_ramp:
+            previous = q if self._goal is None else self._goal
+            self._ramp_from = previous / scripted.SERVO_RATIO
+            self._ramp_start = self._step
+        self._goal = q
+
+    def __call__(self, timestep) -> np.ndarray:
+        if timestep.first():
+            self._start()
+        physics, task, plan, k = self._env.physics, self._env.task, self._plan, self._step
+        hand = task.hand
+        if k == plan.descend_at:
+            self._set_goal(scripted.solve_arm(physics, hand, self._grasp_point))
+        if k >= plan.carry_at and (k - plan.carry_at) % plan.replan_every == 0:
+            # The object sits where it sits in the hand: carry the palm so the object
+            # lands on the target.
+            offset = np.array(physics.bind(hand.palm_site).xpos) - task.prop.get_pose(
+                physics)[0]
+            self._set_goal(scripted.solve_arm(physics, hand, self._target + offset,
+                                              joints=adroit.ARM_JOINTS),
+                           restart_ramp=k == plan.carry_at)
+        ramp = min(1.0, (k - self._ramp_start + 1) / plan.ramp_steps)
+        feed_forward = self._ramp_from + ramp * (self._goal / scripted.SERVO_RATIO
+                                                 - self._ramp_from)
+        if ramp >= 1.0:
+            self._bias += plan.integral_gain * (
+                self._goal - np.array(physics.bind(hand.arm_joints).qpos))
+        control = np.concatenate([feed_forward + self._bias,
+                                  self._home[6:ARM_AND_WRIST]])
+        closure = np.clip((k - plan.close_at + 1) / (plan.carry_at - plan.close_at), 0.0, 1.0)
+        self._step += 1
+        return self._fingers_action(float(closure), control)
