@@ -36,6 +36,10 @@ _EVAL_EPISODES = flags.DEFINE_integer("eval_episodes", 100, "Final evaluation ep
 _NUM_ACTORS = flags.DEFINE_integer("num_actors", 2, "Actor processes.")
 _SYNERGY_DIR = flags.DEFINE_string("synergy_dir", "", "Synergy bundles (default: shipped).")
 _FRAMES = flags.DEFINE_bool("frames", True, "Render a frame strip per object.")
+_DEMOS = flags.DEFINE_integer("demo_episodes", 0, "0: NPG from scratch (the paper). N > 0: "
+                              "N scripted demonstrations per run in its action space, for "
+                              "behaviour cloning and DAPG's augmented gradient.")
+_INIT_LOG_STD = flags.DEFINE_float("init_log_std", 0.0, "Initial policy log-std (mjrl: 0).")
 
 
 def config_from_flags() -> experiment.ExperimentConfig:
@@ -53,7 +57,8 @@ def config_from_flags() -> experiment.ExperimentConfig:
         action_spaces=tuple(_SPACES.value), seeds=seeds, iterations=_ITERATIONS.value,
         episodes_per_iteration=_EPISODES.value, time_limit=_TIME_LIMIT.value,
         eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
-        num_actors=_NUM_ACTORS.value, synergy_dir=_SYNERGY_DIR.value)
+        num_actors=_NUM_ACTORS.value, synergy_dir=_SYNERGY_DIR.value,
+        demo_episodes=_DEMOS.value, init_log_std=_INIT_LOG_STD.value)
 
 
 def main(argv):

@@ -43,6 +43,10 @@ _EVAL_EVERY = flags.DEFINE_integer("eval_every", 25, "Evaluate every N iteration
 _EVAL_EPISODES = flags.DEFINE_integer("eval_episodes", 100, "Episodes per evaluation.")
 _CHECKPOINT_EVERY = flags.DEFINE_integer("checkpoint_every", 5, "Checkpoint every N.")
 _STEP_SIZE = flags.DEFINE_float("step_size", 0.05, "NPG normalized step size (delta).")
+_INIT_LOG_STD = flags.DEFINE_float("init_log_std", 0.0, "Initial policy log-std (mjrl: 0).")
+_DEMOS = flags.DEFINE_integer("demo_episodes", 0, "0: from scratch (the paper). N > 0: N "
+                              "scripted demonstrations in the action space, for behaviour "
+                              "cloning and DAPG's augmented gradient (our extension).")
 
 
 def config_from_flags() -> config_lib.TrainConfig:
@@ -56,8 +60,9 @@ def config_from_flags() -> config_lib.TrainConfig:
         time_limit=pick(_TIME_LIMIT, "time_limit"), num_actors=_NUM_ACTORS.value,
         executor=_EXECUTOR.value, ray_address=_RAY_ADDRESS.value,
         eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
-        checkpoint_every=_CHECKPOINT_EVERY.value,
-        npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value))
+        checkpoint_every=_CHECKPOINT_EVERY.value, demo_episodes=_DEMOS.value,
+        npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
+                                init_log_std=_INIT_LOG_STD.value))
 
 
 def main(argv):

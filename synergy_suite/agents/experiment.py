@@ -45,6 +45,8 @@ class ExperimentConfig:
     num_actors: int = 2
     executor: str = "process"
     synergy_dir: str = ""
+    demo_episodes: int = 0  # > 0: DAPG-style start from scripted demonstrations
+    init_log_std: float = config_lib.NPGConfig.init_log_std
 
     @property
     def steps_per_run(self) -> int:
@@ -56,7 +58,8 @@ class ExperimentConfig:
             synergy_dir=self.synergy_dir, seed=seed, iterations=self.iterations,
             episodes_per_iteration=self.episodes_per_iteration, time_limit=self.time_limit,
             num_actors=self.num_actors, executor=self.executor, eval_every=self.eval_every,
-            eval_episodes=self.eval_episodes)
+            eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
+            npg=config_lib.NPGConfig(init_log_std=self.init_log_std))
 
     def run_dir(self, object_name, action_space, seed) -> str:
         return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
@@ -105,8 +108,11 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
     lines = [f"Success % of the deterministic policy on {config.eval_episodes} episodes; "
              f"budget {config.steps_per_run:,} env steps per policy ({config.iterations} "
              f"iterations x {config.episodes_per_iteration} episodes x horizon "
-             f"{config.time_limit}); seeds {list(config.seeds)}. Paper: 5000 x 200 x 1000 "
-             "(10^9 steps), 3 seeds.", ""]
+             f"{config.time_limit}); seeds {list(config.seeds)}"
+             + (f"; each run starts from {config.demo_episodes} scripted demonstrations "
+                f"(behaviour cloning + DAPG's augmented gradient, initial log-std "
+                f"{config.init_log_std})" if config.demo_episodes else "; from scratch")
+             + ". Paper: from scratch, 5000 x 200 x 1000 (10^9 steps), 3 seeds.", ""]
     header = "| object | " + " | ".join(
         f"{a} (ours) | {a} (paper)" if a in ("joints", "synergy") else f"{a} (ours)"
         for a in config.action_spaces) + " |"

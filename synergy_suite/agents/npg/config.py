@@ -22,12 +22,26 @@ class NPGConfig:
     cg_damping: float = 1e-4
     cg_tolerance: float = 1e-10
     observation_clip: float = 10.0  # after normalization
+    # Demonstrations (used only where TrainConfig.demo_episodes > 0), DAPG's values:
+    # behaviour cloning, then demonstrated actions in the gradient with the advantage
+    # lambda0 * lambda1^iteration (in units of the whitened advantages).
+    bc_epochs: int = 5
+    bc_batch_size: int = 32
+    bc_learning_rate: float = 1e-3
+    demo_lambda0: float = 1e-2
+    demo_lambda1: float = 0.95
+    demo_min_weight: float = 1e-6  # below this the demonstrations are dropped (cost)
 
     def __post_init__(self):
         if not self.step_size > 0:
             raise ValueError(f"step_size must be positive, got {self.step_size}")
         if not 0 < self.discount <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError("discount must be in (0, 1] and gae_lambda in [0, 1]")
+        if self.bc_epochs < 1 or self.bc_batch_size < 1 or not self.bc_learning_rate > 0:
+            raise ValueError("bc_epochs and bc_batch_size must be >= 1 and "
+                             "bc_learning_rate positive")
+        if self.demo_lambda0 < 0 or not 0 < self.demo_lambda1 <= 1:
+            raise ValueError("demo_lambda0 must be >= 0 and demo_lambda1 in (0, 1]")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,6 +60,9 @@ class TrainConfig:
     eval_every: int = 25
     eval_episodes: int = 100
     checkpoint_every: int = 5
+    # 0: from scratch (the paper). N > 0: N scripted demonstrations in the run's action
+    # space, for behaviour cloning and DAPG's augmented gradient (our extension).
+    demo_episodes: int = 0
     npg: NPGConfig = NPGConfig()
 
     def __post_init__(self):
@@ -53,6 +70,8 @@ class TrainConfig:
                      "eval_every", "eval_episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.demo_episodes < 0:
+            raise ValueError(f"demo_episodes must be >= 0, got {self.demo_episodes}")
         if self.executor not in ("local", "process", "ray"):
             raise ValueError(f"executor must be local, process or ray, got {self.executor!r}")
 

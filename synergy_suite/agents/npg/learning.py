@@ -86,15 +86,31 @@ def fisher_vector_product(policy, params, observations, damping):
     return product
 
 
-def npg_update(policy, config: NPGConfig, params, observations, actions, advantages):
-    """One natural gradient step of normalized size (Eq. 8)."""
+def npg_update(policy, config: NPGConfig, params, observations, actions, advantages,
+               demo_observations=None, demo_actions=None, demo_weight=0.0):
+    """One natural gradient step of normalized size (Eq. 8).
+
+    With demonstrations (DAPG's augmented gradient), each demonstrated
+    (observation, action) joins the surrogate with the advantage `demo_weight`;
+    the Fisher matrix stays that of the policy's own samples, as in mjrl.
+    """
     old_mean, old_log_std = jax.lax.stop_gradient(policy.apply(params, observations))
     old_logp = networks.gaussian_log_prob(old_mean, old_log_std, actions)
+    with_demos = demo_observations is not None
+    if with_demos:
+        demo_old_logp = jax.lax.stop_gradient(
+            networks.gaussian_log_prob(*policy.apply(params, demo_observations), demo_actions))
+    count = advantages.shape[0] + (demo_observations.shape[0] if with_demos else 0)
 
     def surrogate(p):
         mean, log_std = policy.apply(p, observations)
         ratio = jnp.exp(networks.gaussian_log_prob(mean, log_std, actions) - old_logp)
-        return jnp.mean(ratio * advantages)
+        total = jnp.sum(ratio * advantages)
+        if with_demos:
+            demo_logp = networks.gaussian_log_prob(
+                *policy.apply(p, demo_observations), demo_actions)
+            total = total + demo_weight * jnp.sum(jnp.exp(demo_logp - demo_old_logp))
+        return total / count
 
     flat, unravel = ravel_pytree(params)
     gradient = ravel_pytree(jax.grad(surrogate)(params))[0]  # Eq. 7
@@ -140,6 +156,35 @@ def fit_value(value_net, optimizer, config: NPGConfig, params, opt_state, inputs
     keys = jax.random.split(key, config.value_epochs)
     (params, opt_state), losses = jax.lax.scan(epoch, (params, opt_state), keys)
     return params, opt_state, jnp.mean(losses[-1])
+
+
+# ---- behaviour cloning ---------------------------------------------------------------
+def behaviour_cloning(policy, optimizer, epochs: int, batch_size: int, params, opt_state,
+                      observations, actions, key):
+    """Minibatch Adam on the mean-squared error of the policy mean (DAPG's BC stage).
+
+    The log-std gets no gradient from this loss and keeps its initial value.
+    """
+    n = observations.shape[0]
+    batch = min(batch_size, n)
+    num_batches = n // batch
+
+    def loss(p, x, y):
+        return jnp.mean((policy.apply(p, x)[0] - y) ** 2)
+
+    def minibatch(carry, indices):
+        p, s = carry
+        value, grads = jax.value_and_grad(loss)(p, observations[indices], actions[indices])
+        updates, s = optimizer.update(grads, s, p)
+        return (optax.apply_updates(p, updates), s), value
+
+    def epoch(carry, epoch_key):
+        order = jax.random.permutation(epoch_key, n)[: num_batches * batch]
+        return jax.lax.scan(minibatch, carry, order.reshape(num_batches, batch))
+
+    (params, _), losses = jax.lax.scan(epoch, (params, opt_state),
+                                       jax.random.split(key, epochs))
+    return params, loss(params, observations, actions), losses[0, 0]
 
 
 # ---- observation normalization ------------------------------------------------------
@@ -189,6 +234,7 @@ class NPGLearner(core.Learner):
         self._fit_value = jax.jit(functools.partial(
             fit_value, self._value, self._optimizer, config))
         self._predict_value = jax.jit(self._value.apply)
+        self._demo_observations = self._demo_actions = None
 
     @property
     def policy(self):
@@ -207,6 +253,44 @@ class NPGLearner(core.Learner):
         steps = np.concatenate([np.arange(n) for n in lengths])
         return np.concatenate([normalized, np.asarray(
             networks.time_features(steps.astype(np.float64), self._horizon))], axis=1)
+
+    def warm_start(self, observations: np.ndarray, actions: np.ndarray) -> Dict[str, float]:
+        """Behaviour cloning on demonstrations, before the first NPG step.
+
+        The normalizer first takes the demonstrations' statistics, so the cloned
+        policy sees the inputs it will act on.
+        """
+        if self._steps:
+            raise RuntimeError("warm_start must come before the first NPG step")
+        config = self._config
+        self._normalizer.update(observations)
+        optimizer = optax.adam(config.bc_learning_rate)
+        fit = jax.jit(functools.partial(behaviour_cloning, self._policy, optimizer,
+                                        config.bc_epochs, config.bc_batch_size))
+        self._key, bc_key = jax.random.split(self._key)
+        self._policy_params, final_mse, first_mse = fit(
+            self._policy_params, optimizer.init(self._policy_params),
+            jnp.asarray(self._normalize(observations)), jnp.asarray(actions), bc_key)
+        return {"bc_first_batch_mse": float(first_mse), "bc_final_mse": float(final_mse)}
+
+    def set_demonstrations(self, observations: np.ndarray, actions: np.ndarray):
+        """Demonstrations for the augmented gradient (weight lambda0 * lambda1^step)."""
+        if observations.shape[1:] != (self._obs_dim,) or actions.shape[1:] != (
+                self._action_dim,) or len(observations) != len(actions):
+            raise ValueError(f"demonstrations of shapes {observations.shape} and "
+                             f"{actions.shape} do not fit (N, {self._obs_dim}) and "
+                             f"(N, {self._action_dim})")
+        self._demo_observations = np.asarray(observations, np.float64)
+        self._demo_actions = np.asarray(actions, np.float64)
+
+    def _demo_arguments(self):
+        """(observations, actions, weight) for npg_update, or () without demonstrations."""
+        config = self._config
+        weight = config.demo_lambda0 * config.demo_lambda1 ** self._steps
+        if self._demo_observations is None or weight < config.demo_min_weight:
+            return (), 0.0
+        return (jnp.asarray(self._normalize(self._demo_observations)),
+                jnp.asarray(self._demo_actions), weight), weight
 
     def step(self, episodes: Sequence[core.Episode]) -> Dict[str, float]:
         config = self._config
@@ -231,9 +315,10 @@ class NPGLearner(core.Learner):
         observations = np.concatenate([e.observations[:-1] for e in episodes])
         actions = np.concatenate([e.actions for e in episodes])
         normalized = self._normalize(observations)
+        demo_arguments, demo_weight = self._demo_arguments()
         new_params, metrics = self._npg_update(
             self._policy_params, jnp.asarray(normalized), jnp.asarray(actions),
-            jnp.asarray(whitened))
+            jnp.asarray(whitened), *demo_arguments)
         finite = all(bool(jnp.isfinite(x).all()) for x in jax.tree_util.tree_leaves(new_params))
         if finite:
             self._policy_params = new_params
@@ -259,7 +344,7 @@ class NPGLearner(core.Learner):
         out.update(value_loss=float(value_loss), mean_log_std=float(
             np.mean(self._policy_params["params"]["log_std"])),
             time_policy_update=update_time, time_value_fit=value_time,
-            step_rejected=float(not finite))
+            step_rejected=float(not finite), demo_weight=float(demo_weight))
         return out
 
     def get_variables(self, names):

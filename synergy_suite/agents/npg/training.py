@@ -9,6 +9,7 @@ numbers as one that never stopped.
 import csv
 import dataclasses
 import io
+import json
 import os
 import pickle
 import time
@@ -91,7 +92,9 @@ class TrainingLoop:
         self._history: List[Dict[str, float]] = []
         self._iteration = 0
         self._checkpoint_path = os.path.join(workdir, CHECKPOINT_NAME)
-        self._restore_if_present()
+        resumed = self._restore_if_present()
+        if config.demo_episodes:
+            self._use_demonstrations(env, warm_start=not resumed)
 
     @property
     def learner(self):
@@ -105,9 +108,31 @@ class TrainingLoop:
     def iteration(self) -> int:
         return self._iteration
 
-    def _restore_if_present(self):
+    def _use_demonstrations(self, env, warm_start: bool):
+        """Scripted demonstrations (collected once, kept in the workdir): behaviour
+        cloning on a fresh run, and the augmented gradient on every run."""
+        from synergy_suite.agents.npg import demonstrations
+        config = self._config
+        try:
+            demos = demonstrations.load_or_collect(
+                self._workdir, env, config.demo_episodes, config.seed, self._obs_dim,
+                self._action_dim, progress=self._progress)
+        except demonstrations.DemonstrationError as e:
+            raise CheckpointError(str(e)) from e
+        self._learner.set_demonstrations(demos.observations, demos.actions)
+        if warm_start:
+            fit = self._learner.warm_start(demos.observations, demos.actions)
+            summary = dict(episodes=demos.episodes, steps=len(demos.observations),
+                           demo_success_rate=demos.success_rate,
+                           demo_mean_return=float(np.mean(demos.episode_returns)), **fit)
+            atomic_write(os.path.join(self._workdir, "demonstrations.json"),
+                         json.dumps(summary, indent=1).encode())
+            logging.info("behaviour cloning on %d demonstrations (%.0f %% successful): %s",
+                         demos.episodes, 100 * demos.success_rate, fit)
+
+    def _restore_if_present(self) -> bool:
         if not os.path.exists(self._checkpoint_path):
-            return
+            return False
         state = load_checkpoint(self._checkpoint_path)
         saved = config_from_dict(state["config"])
         diff = saved.resumable_with(self._config)
@@ -122,6 +147,7 @@ class TrainingLoop:
         self._iteration, self._history = int(state["iteration"]), list(state["history"])
         self._write_csv()  # drop rows logged after the checkpoint: they are redone
         logging.info("resumed %s at iteration %d", self._workdir, self._iteration)
+        return True
 
     def checkpoint(self):
         save_checkpoint(self._checkpoint_path, {
