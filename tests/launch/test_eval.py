@@ -84,3 +84,18 @@ def test_eval_refuses_the_home_policy_outside_joint_space():
     assert result.returncode != 0
     assert "--policy=home needs --action_space=joints" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_scripted_reference_writes_its_table_and_chart(tmp_path):
+    result = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "launch", "scripted_reference.py"),
+         f"--out={tmp_path}", "--objects=apple", "--action_spaces=joints,pca", "--episodes=1"],
+        capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert result.returncode == 0, result.stderr
+    table = (tmp_path / "table.md").read_text()
+    assert "| apple |" in table and "| object | joints | pca |" in table
+    assert imageio.imread(tmp_path / "success.png").shape[2] in (3, 4)
+    bad = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "launch", "scripted_reference.py"),
+         f"--out={tmp_path}", "--objects=pear"], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode != 0 and "unknown objects ['pear']" in bad.stderr
