@@ -73,6 +73,24 @@ def test_more_iterations_extend_a_finished_run(tmp_path):
     assert [row["iteration"] for row in extended.run()] == [1, 2, 3, 4]
 
 
+def test_a_run_from_an_older_release_with_fewer_columns_resumes_with_a_readable_csv(tmp_path):
+    from synergy_suite.agents import experiment
+    _loop(_config(iterations=2), tmp_path).run()
+    path = tmp_path / training.CHECKPOINT_NAME
+    state = training.load_checkpoint(str(path))
+    for row in state["history"]:  # as written before the demo_weight metric existed
+        del row["demo_weight"]
+    training.save_checkpoint(str(path), state)
+    old_loop = _loop(_config(iterations=2), tmp_path)  # rewrites progress.csv from history
+    assert "demo_weight" not in (tmp_path / "progress.csv").read_text()
+    old_loop.run()
+    _loop(_config(iterations=4), tmp_path).run()
+    rows = experiment.load_history(str(tmp_path))
+    assert [row["iteration"] for row in rows] == [1, 2, 3, 4]
+    assert all(len(row) == len(rows[-1]) for row in rows)
+    assert np.isnan(rows[0]["demo_weight"]) and rows[-1]["demo_weight"] == 0.0
+
+
 def test_same_numbers_whatever_the_number_of_actors(tmp_path):
     config = _config(iterations=2, eval_every=2)
     factory = point_mass.PointMassFactory(config.time_limit)

@@ -238,18 +238,30 @@ class TrainingLoop:
             if os.path.exists(self.csv_path):
                 os.unlink(self.csv_path)
             return
+        # Columns of every row, in first-seen order: a run resumed by a newer release
+        # may log metrics its older rows lack (written as nan).
+        fields = list(dict.fromkeys(k for row in self._history for k in row))
         out = io.StringIO()
-        writer = csv.DictWriter(out, fieldnames=list(self._history[0]))
+        writer = csv.DictWriter(out, fieldnames=fields, restval="nan")
         writer.writeheader()
         writer.writerows(self._history)
         atomic_write(self.csv_path, out.getvalue().encode())
 
+    def _csv_header(self) -> Optional[List[str]]:
+        if not os.path.exists(self.csv_path):
+            return None
+        with open(self.csv_path, newline="") as f:
+            return next(csv.reader(f), None)
+
     def _append_csv(self, row):
-        new = not os.path.exists(self.csv_path)
+        header = self._csv_header()
+        if header is not None and header != list(row):
+            self._write_csv()  # new or missing columns: rewrite the whole file (atomic)
+            return
         os.makedirs(self._workdir, exist_ok=True)
         with open(self.csv_path, "a", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(row))
-            if new:
+            if header is None:
                 writer.writeheader()
             writer.writerow(row)
 
