@@ -48,9 +48,10 @@ _EXPORT = flags.DEFINE_bool("export_pretrained", False, "Copy the z=4 bundles in
 def config_from_flags() -> build.BuildConfig:
     names = objects.NAMES if _OBJECTS.value == "all" else tuple(
         n.strip() for n in _OBJECTS.value.split(",") if n.strip())
-    unknown = [n for n in names if n not in objects.NAMES]
-    if unknown:
-        raise app.UsageError(f"unknown objects {unknown}; known: {', '.join(objects.NAMES)}")
+    try:
+        objects.check_names(names)
+    except ValueError as e:
+        raise app.UsageError(str(e)) from e
     try:
         cnf_config = training.CNFTrainConfig(
             objective=_OBJECTIVE.value, iterations=_ITERATIONS.value,

@@ -43,10 +43,8 @@ _INIT_LOG_STD = flags.DEFINE_float("init_log_std", 0.0, "Initial policy log-std 
 
 
 def config_from_flags() -> experiment.ExperimentConfig:
-    unknown = [o for o in _OBJECTS.value if o not in objects.NAMES]
-    if unknown:
-        raise app.UsageError(f"unknown objects {unknown}; known: {', '.join(objects.NAMES)}")
     try:
+        objects.check_names(_OBJECTS.value)
         for space in _SPACES.value:
             action_spaces.check_name(space)
         seeds = tuple(int(s) for s in _SEEDS.value)

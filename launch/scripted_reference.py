@@ -62,10 +62,8 @@ def bar_chart(results, names, spaces, path):
 
 def main(argv):
     del argv
-    unknown = [o for o in _OBJECTS.value if o not in objects.NAMES]
-    if unknown:
-        raise app.UsageError(f"unknown objects {unknown}; known: {', '.join(objects.NAMES)}")
     try:
+        objects.check_names(_OBJECTS.value)
         for space in _SPACES.value:
             action_spaces.check_name(space)
     except ValueError as e:

@@ -146,6 +146,14 @@ _BUILDERS: Dict[str, Callable[[], Tuple[List, List]]] = {
 NAMES = tuple(SPECS)
 
 
+def check_names(names) -> tuple:
+    """`names` as a tuple if every one is a paper object, else a ValueError listing them."""
+    unknown = [n for n in names if n not in SPECS]
+    if unknown:
+        raise ValueError(f"unknown objects {unknown}; known: {', '.join(NAMES)}")
+    return tuple(names)
+
+
 def make(name: str) -> props.MeshProp:
     """A fresh prop of one of the paper's six objects."""
     if name not in _BUILDERS:

@@ -132,16 +132,16 @@ def npg_update(policy, config: NPGConfig, params, observations, actions, advanta
     return new_params, metrics
 
 
-# ---- value fit ---------------------------------------------------------------------------
-def fit_value(value_net, optimizer, config: NPGConfig, params, opt_state, inputs, targets,
-              key):
-    """`value_epochs` passes of minibatch Adam on (inputs, targets)."""
-    n = inputs.shape[0]
-    batch = min(config.value_batch_size, n)
-    num_batches = n // batch
+# ---- regression by minibatch Adam ------------------------------------------------------
+def minibatch_adam(loss, optimizer, epochs: int, batch_size: int, params, opt_state, inputs,
+                   targets, key):
+    """`epochs` shuffled passes of minibatch Adam on loss(params, x, y).
 
-    def loss(p, x, y):
-        return jnp.mean((value_net.apply(p, x) - y) ** 2)
+    Returns the parameters, the optimizer state and the (epochs, batches) losses.
+    """
+    n = inputs.shape[0]
+    batch = min(batch_size, n)
+    num_batches = n // batch
 
     def minibatch(carry, indices):
         p, s = carry
@@ -153,37 +153,34 @@ def fit_value(value_net, optimizer, config: NPGConfig, params, opt_state, inputs
         order = jax.random.permutation(epoch_key, n)[: num_batches * batch]
         return jax.lax.scan(minibatch, carry, order.reshape(num_batches, batch))
 
-    keys = jax.random.split(key, config.value_epochs)
-    (params, opt_state), losses = jax.lax.scan(epoch, (params, opt_state), keys)
+    (params, opt_state), losses = jax.lax.scan(epoch, (params, opt_state),
+                                               jax.random.split(key, epochs))
+    return params, opt_state, losses
+
+
+def fit_value(value_net, optimizer, config: NPGConfig, params, opt_state, inputs, targets,
+              key):
+    """`value_epochs` passes of minibatch Adam on (inputs, targets)."""
+    def loss(p, x, y):
+        return jnp.mean((value_net.apply(p, x) - y) ** 2)
+
+    params, opt_state, losses = minibatch_adam(loss, optimizer, config.value_epochs,
+                                               config.value_batch_size, params, opt_state,
+                                               inputs, targets, key)
     return params, opt_state, jnp.mean(losses[-1])
 
 
-# ---- behaviour cloning ---------------------------------------------------------------
 def behaviour_cloning(policy, optimizer, epochs: int, batch_size: int, params, opt_state,
                       observations, actions, key):
     """Minibatch Adam on the mean-squared error of the policy mean (DAPG's BC stage).
 
     The log-std gets no gradient from this loss and keeps its initial value.
     """
-    n = observations.shape[0]
-    batch = min(batch_size, n)
-    num_batches = n // batch
-
     def loss(p, x, y):
         return jnp.mean((policy.apply(p, x)[0] - y) ** 2)
 
-    def minibatch(carry, indices):
-        p, s = carry
-        value, grads = jax.value_and_grad(loss)(p, observations[indices], actions[indices])
-        updates, s = optimizer.update(grads, s, p)
-        return (optax.apply_updates(p, updates), s), value
-
-    def epoch(carry, epoch_key):
-        order = jax.random.permutation(epoch_key, n)[: num_batches * batch]
-        return jax.lax.scan(minibatch, carry, order.reshape(num_batches, batch))
-
-    (params, _), losses = jax.lax.scan(epoch, (params, opt_state),
-                                       jax.random.split(key, epochs))
+    params, _, losses = minibatch_adam(loss, optimizer, epochs, batch_size, params,
+                                       opt_state, observations, actions, key)
     return params, loss(params, observations, actions), losses[0, 0]
 
 
