@@ -47,6 +47,12 @@ _INIT_LOG_STD = flags.DEFINE_float("init_log_std", 0.0, "Initial policy log-std 
 _DEMOS = flags.DEFINE_integer("demo_episodes", 0, "0: from scratch (the paper). N > 0: N "
                               "scripted demonstrations in the action space, for behaviour "
                               "cloning and DAPG's augmented gradient (our extension).")
+_DAGGER_ROUNDS = flags.DEFINE_integer("dagger_rounds", 0, "DAgger rounds after the cloning "
+                                      "(needs --demo_episodes).")
+_DAGGER_EPISODES = flags.DEFINE_integer("dagger_episodes", 30, "Episodes per DAgger round.")
+_OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation time_fraction "
+                                  "(off in the paper; clones of the timed scripted plan "
+                                  "need it).")
 
 
 def config_from_flags() -> config_lib.TrainConfig:
@@ -61,6 +67,8 @@ def config_from_flags() -> config_lib.TrainConfig:
         executor=_EXECUTOR.value, ray_address=_RAY_ADDRESS.value,
         eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
         checkpoint_every=_CHECKPOINT_EVERY.value, demo_episodes=_DEMOS.value,
+        dagger_rounds=_DAGGER_ROUNDS.value, dagger_episodes=_DAGGER_EPISODES.value,
+        observe_time=_OBSERVE_TIME.value,
         npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
                                 init_log_std=_INIT_LOG_STD.value))
 

@@ -47,10 +47,20 @@ class ExperimentConfig:
     synergy_dir: str = ""
     demo_episodes: int = 0  # > 0: DAPG-style start from scripted demonstrations
     init_log_std: float = config_lib.NPGConfig.init_log_std
+    dagger_rounds: int = 0  # DAgger rounds after the cloning (needs demo_episodes)
+    observe_time: bool = False  # the time_fraction observation (off in the paper)
 
     @property
     def steps_per_run(self) -> int:
         return self.iterations * self.episodes_per_iteration * self.time_limit
+
+    @property
+    def imitation_steps_per_run(self) -> int:
+        """Env steps spent before NPG: demonstrations and DAgger rounds."""
+        if not self.demo_episodes:
+            return 0
+        episodes = self.demo_episodes + self.dagger_rounds * config_lib.TrainConfig.dagger_episodes
+        return episodes * self.time_limit
 
     def run_config(self, object_name: str, action_space: str, seed: int):
         return config_lib.TrainConfig(
@@ -59,6 +69,7 @@ class ExperimentConfig:
             episodes_per_iteration=self.episodes_per_iteration, time_limit=self.time_limit,
             num_actors=self.num_actors, executor=self.executor, eval_every=self.eval_every,
             eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
+            dagger_rounds=self.dagger_rounds, observe_time=self.observe_time,
             npg=config_lib.NPGConfig(init_log_std=self.init_log_std))
 
     def run_dir(self, object_name, action_space, seed) -> str:
@@ -110,8 +121,13 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
              f"iterations x {config.episodes_per_iteration} episodes x horizon "
              f"{config.time_limit}); seeds {list(config.seeds)}"
              + (f"; each run starts from {config.demo_episodes} scripted demonstrations "
-                f"(behaviour cloning + DAPG's augmented gradient, initial log-std "
-                f"{config.init_log_std})" if config.demo_episodes else "; from scratch")
+                f"(behaviour cloning"
+                + (f", {config.dagger_rounds} DAgger rounds" if config.dagger_rounds else "")
+                + f" + DAPG's augmented gradient, initial log-std {config.init_log_std}"
+                + (", time observed" if config.observe_time else "")
+                + f"; {config.imitation_steps_per_run:,} env steps of demonstrations and "
+                "DAgger on top of the budget)"
+                if config.demo_episodes else "; from scratch")
              + ". Paper: from scratch, 5000 x 200 x 1000 (10^9 steps), 3 seeds.", ""]
     header = "| object | " + " | ".join(
         f"{a} (ours) | {a} (paper)" if a in ("joints", "synergy") else f"{a} (ours)"

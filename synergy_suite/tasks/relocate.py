@@ -37,6 +37,9 @@ class RelocateConfig:
     lift_margin: float = 0.04
     success_distance: float = 0.1  # a step achieves the goal within this of the target
     success_steps: int = 25  # an episode succeeds with MORE than this many such steps
+    # Adds the observation `time_fraction` (steps / time_limit). Off in the paper; a
+    # policy that imitates a plan timed by its step counter needs it (our extension).
+    observe_time: bool = False
 
     def __post_init__(self):
         if not (isinstance(self.time_limit, (int, np.integer)) and self.time_limit > 0):
@@ -102,11 +105,14 @@ class Relocate(composer.Task):
             palm_to_target=observable.Generic(self._palm_to_target),
             object_to_target=observable.Generic(self._object_to_target),
             object_orientation=observable.Generic(self._object_quat),
+            time_fraction=observable.Generic(
+                lambda p: np.array([self._steps / self._config.time_limit])),
             goal_achieved=observable.Generic(
                 lambda p: np.array([float(self.goal_achieved(p))])),
         )
         for name, obs in self._task_observables.items():
-            obs.enabled = name != "goal_achieved"
+            obs.enabled = name not in ("goal_achieved", "time_fraction")
+        self._task_observables["time_fraction"].enabled = config.observe_time
 
         self.set_timesteps(control_timestep=CONTROL_TIMESTEP,
                            physics_timestep=PHYSICS_TIMESTEP)

@@ -111,6 +111,19 @@ def test_lift_threshold_default_and_override():
     assert tasks.load("relocate_apple", lift_threshold=0.2).task.lift_threshold == 0.2
 
 
+def test_time_fraction_is_observed_only_on_request():
+    assert "time_fraction" not in tasks.load("relocate_apple").observation_spec()
+    env = tasks.load("relocate_apple", seed=0, time_limit=4, observe_time=True)
+    assert env.observation_spec()["time_fraction"].shape == (1,)
+    timestep, seen = env.reset(), []
+    while True:
+        seen.append(float(timestep.observation["time_fraction"][0]))
+        if timestep.last():
+            break
+        timestep = env.step(np.zeros(30))
+    assert seen == [0.0, 0.25, 0.5, 0.75, 1.0]
+
+
 @pytest.mark.parametrize("steps_at_target, success", [(25, False), (26, True)])
 def test_success_counter(steps_at_target, success):
     env = tasks.load("relocate_camera", seed=2, time_limit=40)

@@ -13,17 +13,19 @@ class TaskFactory:
     time_limit: int
     action_space: str = "joints"
     synergy_dir: str = ""  # "" = the shipped bundles
+    observe_time: bool = False
 
     def __call__(self):
         from synergy_suite import tasks  # imported in the worker, not at pickling
         return tasks.load(self.task, time_limit=self.time_limit,
                           action_space=self.action_space,
-                          synergy_dir=self.synergy_dir or None)
+                          synergy_dir=self.synergy_dir or None,
+                          observe_time=self.observe_time)
 
 
 def make_env_factory(config: TrainConfig):
     return TaskFactory(config.task, config.time_limit, config.action_space,
-                       config.synergy_dir)
+                       config.synergy_dir, config.observe_time)
 
 
 def environment_shapes(env):

@@ -63,6 +63,16 @@ class TrainConfig:
     # 0: from scratch (the paper). N > 0: N scripted demonstrations in the run's action
     # space, for behaviour cloning and DAPG's augmented gradient (our extension).
     demo_episodes: int = 0
+    # DAgger after the cloning: each round runs dagger_episodes with the cloned policy,
+    # has the scripted policy label the states it visits, and clones all data again.
+    dagger_rounds: int = 0
+    dagger_episodes: int = 30
+    # The clone explores as NPG will (samples at init_log_std), so it learns to
+    # recover from the states that noise leads to (DART, Laskey et al. 2017).
+    dagger_noise: bool = True
+    # The observation `time_fraction` (steps / time_limit), off in the paper. The
+    # scripted plan is timed by its step counter: a clone of it needs the time.
+    observe_time: bool = False
     npg: NPGConfig = NPGConfig()
 
     def __post_init__(self):
@@ -70,8 +80,13 @@ class TrainConfig:
                      "eval_every", "eval_episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if self.demo_episodes < 0:
-            raise ValueError(f"demo_episodes must be >= 0, got {self.demo_episodes}")
+        if self.demo_episodes < 0 or self.dagger_rounds < 0 or self.dagger_episodes < 1:
+            raise ValueError("demo_episodes and dagger_rounds must be >= 0 and "
+                             "dagger_episodes >= 1, got "
+                             f"{self.demo_episodes}, {self.dagger_rounds}, {self.dagger_episodes}")
+        if self.dagger_rounds and not self.demo_episodes:
+            raise ValueError("dagger_rounds needs demo_episodes > 0: DAgger refines a clone "
+                             "of the demonstrations")
         if self.executor not in ("local", "process", "ray"):
             raise ValueError(f"executor must be local, process or ray, got {self.executor!r}")
 

@@ -11,6 +11,7 @@ synergy policy imitates synergy actions. Actor side: no JAX.
 import dataclasses
 import io
 import os
+from typing import Sequence
 
 import numpy as np
 from tqdm import tqdm
@@ -42,8 +43,15 @@ class Demonstrations:
         return float(np.mean(self.episode_successes))
 
 
-def collect(env, episodes: int, seed: int, progress: bool = True) -> Demonstrations:
-    """`episodes` scripted episodes on `env` (a relocate task), seeded from `seed`."""
+def collect(env, episodes: int, seed: int, progress: bool = True, snapshot=None,
+            round_index: int = 0, noisy: bool = False) -> Demonstrations:
+    """`episodes` scripted episodes on `env` (a relocate task), seeded from `seed`.
+
+    With a policy `snapshot`, that policy acts (its mean, or with `noisy` a sample
+    at its own log-std, as NPG will explore) and the scripted policy only labels
+    each visited state with the action it would take (a DAgger round; the noise
+    makes it DART-like). `round_index` gives each round its own episodes.
+    """
     from synergy_suite.tasks import relocate, scripted_policy  # physics side only
     if not isinstance(getattr(env, "task", None), relocate.Relocate):
         raise TypeError("demonstrations need a relocate task (the scripted policy reads "
@@ -51,22 +59,37 @@ def collect(env, episodes: int, seed: int, progress: bool = True) -> Demonstrati
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     spec = env.action_spec()
-    policy = scripted_policy.ScriptedRelocatePolicy(env)
+    expert = scripted_policy.ScriptedRelocatePolicy(env)
+    learner = None if snapshot is None else acting.NumpyPolicy(snapshot)
     observations, actions, successes, returns = [], [], [], []
-    seeds = acting.episode_seeds(seed + _DEMO_SALT, 0, episodes)
-    for episode_seed in tqdm(seeds, desc="demonstrations", unit="ep", disable=not progress):
+    seeds = acting.episode_seeds(seed + _DEMO_SALT, round_index, episodes)
+    desc = "demonstrations" if learner is None else f"DAgger round {round_index}"
+    for episode_seed in tqdm(seeds, desc=desc, unit="ep", disable=not progress):
         acting.seed_environment(env, episode_seed)
         timestep, total = env.reset(), 0.0
+        rng = np.random.default_rng(episode_seed + 1)
         while not timestep.last():
-            action = np.clip(policy(timestep), spec.minimum, spec.maximum)
-            observations.append(acting.flatten_observation(timestep.observation))
-            actions.append(action)
+            observation = acting.flatten_observation(timestep.observation)
+            label = np.clip(expert(timestep), spec.minimum, spec.maximum)
+            observations.append(observation)
+            actions.append(label)
+            if learner is not None:
+                action = learner.sample(observation, rng) if noisy else learner.mean(
+                    observation)
+                action = np.clip(action, spec.minimum, spec.maximum)
+            else:
+                action = label
             timestep = env.step(action)
             total += timestep.reward
         successes.append(env.task.episode_success)
         returns.append(total)
     return Demonstrations(np.array(observations), np.array(actions),
                           np.array(successes, bool), np.array(returns))
+
+
+def concatenate(parts: Sequence[Demonstrations]) -> Demonstrations:
+    return Demonstrations(*(np.concatenate([getattr(p, f.name) for p in parts])
+                            for f in dataclasses.fields(Demonstrations)))
 
 
 def save(path: str, demos: Demonstrations):

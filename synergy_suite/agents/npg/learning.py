@@ -232,6 +232,7 @@ class NPGLearner(core.Learner):
             fit_value, self._value, self._optimizer, config))
         self._predict_value = jax.jit(self._value.apply)
         self._demo_observations = self._demo_actions = None
+        self._normalizer_frozen = False  # set by warm_start
 
     @property
     def policy(self):
@@ -254,13 +255,16 @@ class NPGLearner(core.Learner):
     def warm_start(self, observations: np.ndarray, actions: np.ndarray) -> Dict[str, float]:
         """Behaviour cloning on demonstrations, before the first NPG step.
 
-        The normalizer first takes the demonstrations' statistics, so the cloned
-        policy sees the inputs it will act on.
+        The normalizer first takes these observations' statistics (replacing any
+        earlier ones), so the cloned policy sees the inputs it will act on; the
+        policy continues from its current parameters, so DAgger rounds refine it.
         """
         if self._steps:
             raise RuntimeError("warm_start must come before the first NPG step")
         config = self._config
+        self._normalizer = RunningNormalizer.create(self._obs_dim)
         self._normalizer.update(observations)
+        self._normalizer_frozen = True
         optimizer = optax.adam(config.bc_learning_rate)
         fit = jax.jit(functools.partial(behaviour_cloning, self._policy, optimizer,
                                         config.bc_epochs, config.bc_batch_size))
@@ -334,8 +338,11 @@ class NPGLearner(core.Learner):
         jax.block_until_ready(self._value_params)
         value_time = time.perf_counter() - start - update_time
         # Updated last, so a batch is always judged with the normalizer it was
-        # sampled with.
-        self._normalizer.update(observations)
+        # sampled with. A cloned policy keeps the statistics it was cloned with: moved,
+        # they change its function (measured: a clone at 45 % success fell to 0 % in
+        # five NPG steps of KL 0.005 while its inputs drifted).
+        if not self._normalizer_frozen:
+            self._normalizer.update(observations)
         self._steps += 1
         out = {k: float(v) for k, v in metrics.items()}
         out.update(value_loss=float(value_loss), mean_log_std=float(
@@ -360,6 +367,7 @@ class NPGLearner(core.Learner):
             "opt_state": to_numpy(self._opt_state),
             "normalizer": (self._normalizer.mean.copy(), self._normalizer.var.copy(),
                            self._normalizer.count),
+            "normalizer_frozen": self._normalizer_frozen,
             "key": np.asarray(self._key),  # a legacy uint32 PRNGKey
             "steps": self._steps,
         }
@@ -381,5 +389,6 @@ class NPGLearner(core.Learner):
             [jnp.asarray(x) for x in jax.tree_util.tree_leaves(state["opt_state"])])
         mean, var, count = state["normalizer"]
         self._normalizer = RunningNormalizer(np.array(mean), np.array(var), float(count))
+        self._normalizer_frozen = bool(state.get("normalizer_frozen", False))
         self._key = jnp.asarray(state["key"], dtype=jnp.uint32)
         self._steps = int(state["steps"])

@@ -110,7 +110,7 @@ class TrainingLoop:
 
     def _use_demonstrations(self, env, warm_start: bool):
         """Scripted demonstrations (collected once, kept in the workdir): behaviour
-        cloning on a fresh run, and the augmented gradient on every run."""
+        cloning and DAgger rounds on a fresh run, the augmented gradient on every run."""
         from synergy_suite.agents.npg import demonstrations
         config = self._config
         try:
@@ -120,15 +120,34 @@ class TrainingLoop:
         except demonstrations.DemonstrationError as e:
             raise CheckpointError(str(e)) from e
         self._learner.set_demonstrations(demos.observations, demos.actions)
-        if warm_start:
-            fit = self._learner.warm_start(demos.observations, demos.actions)
-            summary = dict(episodes=demos.episodes, steps=len(demos.observations),
-                           demo_success_rate=demos.success_rate,
-                           demo_mean_return=float(np.mean(demos.episode_returns)), **fit)
-            atomic_write(os.path.join(self._workdir, "demonstrations.json"),
-                         json.dumps(summary, indent=1).encode())
-            logging.info("behaviour cloning on %d demonstrations (%.0f %% successful): %s",
-                         demos.episodes, 100 * demos.success_rate, fit)
+        if not warm_start:
+            return
+        fit = self._learner.warm_start(demos.observations, demos.actions)
+        summary = dict(episodes=demos.episodes, steps=len(demos.observations),
+                       demo_success_rate=demos.success_rate,
+                       demo_mean_return=float(np.mean(demos.episode_returns)), **fit)
+        logging.info("behaviour cloning on %d demonstrations (%.0f %% successful): %s",
+                     demos.episodes, 100 * demos.success_rate, fit)
+        # DAgger: the clone acts, the scripted policy labels. A crash here redoes the
+        # rounds identically (no checkpoint yet); the checkpoint below keeps the clone.
+        data, clone_success = demos, []
+        for round_index in range(1, config.dagger_rounds + 1):
+            visited = demonstrations.collect(
+                env, config.dagger_episodes, config.seed, progress=self._progress,
+                snapshot=self._learner.get_variables(["policy"])[0], round_index=round_index,
+                noisy=config.dagger_noise)
+            clone_success.append(visited.success_rate)
+            data = demonstrations.concatenate([data, visited])
+            fit = self._learner.warm_start(data.observations, data.actions)
+            logging.info("DAgger round %d: the clone succeeded in %.0f %% of %d episodes; "
+                         "refit on %d steps: %s", round_index, 100 * visited.success_rate,
+                         visited.episodes, len(data.observations), fit)
+        if config.dagger_rounds:
+            summary.update(dagger_clone_success_rates=clone_success,
+                           dagger_steps=len(data.observations), dagger_final_fit=fit)
+        atomic_write(os.path.join(self._workdir, "demonstrations.json"),
+                     json.dumps(summary, indent=1).encode())
+        self.checkpoint()
 
     def _restore_if_present(self) -> bool:
         if not os.path.exists(self._checkpoint_path):
