@@ -21,7 +21,7 @@ from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import evaluation, tasks
-from synergy_suite.agents.npg import acting
+from synergy_suite.agents.npg import acting, builder
 
 _TASK = flags.DEFINE_string("task", "relocate_flashlight",
                             f"Task name, or 'all'. Known: {', '.join(tasks.ALL)}.")
@@ -58,7 +58,7 @@ def _policy(name, env, seed):
 
 
 def _checkpoint_policy(path):
-    """(the run's TrainConfig as a dict, policy) of a training checkpoint."""
+    """(the run's TrainConfig, policy) of a training checkpoint."""
     from synergy_suite.agents.npg import training  # reads the pickle; no JAX needed
 
     if os.path.isdir(path):
@@ -67,7 +67,7 @@ def _checkpoint_policy(path):
         state = training.load_checkpoint(path)
     except (FileNotFoundError, training.CheckpointError) as e:
         raise app.UsageError(str(e)) from e
-    config = state["config"]
+    config = training.config_from_dict(state["config"])
     policy = acting.NumpyPolicy(state["policy"])
     act = lambda timestep: policy.mean(acting.flatten_observation(timestep.observation))
     return config, act
@@ -77,10 +77,9 @@ def main(argv):
     del argv
     if _CHECKPOINT.value:
         config, policy = _checkpoint_policy(_CHECKPOINT.value)
-        task = config["task"]
-        env = tasks.load(task, seed=_SEED.value, time_limit=config["time_limit"],
-                         action_space=config["action_space"],
-                         synergy_dir=config.get("synergy_dir") or None)
+        task = config.task
+        # The run's own task, action space and observations (e.g. observe_time).
+        env = builder.make_env_factory(config)(seed=_SEED.value)
         result = evaluation.evaluate(env, policy, _EPISODES.value, video_path=_VIDEO.value,
                                      video_episodes=_VIDEO_EPISODES.value,
                                      camera=_CAMERA.value)

@@ -201,15 +201,14 @@ def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: i
                 size: int = 200, seed: int = 0):
     """Rows: each action space's final policy; columns: frames of one episode."""
     from PIL import Image, ImageDraw
-    from synergy_suite import tasks
-    from synergy_suite.agents.npg import acting
+    from synergy_suite.agents.npg import acting, builder
     rows = []
     for space in config.action_spaces:
         run_dir = config.run_dir(object_name, space, config.seeds[0])
         state = training.load_checkpoint(os.path.join(run_dir, training.CHECKPOINT_NAME))
         policy = acting.NumpyPolicy(state["policy"])
-        env = tasks.load(f"relocate_{object_name}", seed=seed, time_limit=config.time_limit,
-                         action_space=space, synergy_dir=config.synergy_dir or None)
+        env = builder.make_env_factory(config.run_config(object_name, space, config.seeds[0]))(
+            seed=seed)  # the run's own observations (e.g. observe_time)
         timestep = env.reset()
         shots = set(np.linspace(0, config.time_limit - 1, frames).astype(int).tolist())
         images = []

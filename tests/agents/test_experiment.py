@@ -36,3 +36,14 @@ def test_finished_runs_are_not_repeated_and_the_table_is_written(tmp_path):
     assert f"{100 * results[0]['success_rate']:.1f} ± 0.0 (n=1)" in table
     experiment.figure5(config, str(tmp_path / "figure5.png"))
     assert (tmp_path / "figure5.png").stat().st_size > 10_000
+
+
+def test_frame_strip_rebuilds_each_run_s_observations(tmp_path):
+    config = dataclasses.replace(CONFIG, workdir=str(tmp_path), action_spaces=("joints",),
+                                 observe_time=True, iterations=1)
+    experiment.run_one(config, "apple", "joints", 0, progress=False)
+    path = tmp_path / "frames_apple.png"
+    experiment.frame_strip(config, "apple", str(path), frames=2, size=48)
+    from PIL import Image
+    width, height = Image.open(path).size
+    assert width >= 2 * 48 and height >= 48

@@ -173,7 +173,7 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     base = [sys.executable, os.path.join(ROOT, "launch", "train.py"), "--task=relocate_apple",
             "--episodes_per_iteration=4", "--time_limit=15", "--eval_every=2",
             "--eval_episodes=2", "--checkpoint_every=1", "--num_actors=2",
-            f"--workdir={workdir}"]
+            "--observe_time", f"--workdir={workdir}"]  # eval must rebuild that observation
     first = subprocess.run(base + ["--iterations=2"], capture_output=True, text=True,
                            timeout=600, cwd=ROOT)
     assert first.returncode == 0, first.stderr

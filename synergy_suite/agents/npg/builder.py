@@ -15,9 +15,9 @@ class TaskFactory:
     synergy_dir: str = ""  # "" = the shipped bundles
     observe_time: bool = False
 
-    def __call__(self):
+    def __call__(self, seed=None):
         from synergy_suite import tasks  # imported in the worker, not at pickling
-        return tasks.load(self.task, time_limit=self.time_limit,
+        return tasks.load(self.task, seed=seed, time_limit=self.time_limit,
                           action_space=self.action_space,
                           synergy_dir=self.synergy_dir or None,
                           observe_time=self.observe_time)
