@@ -21,6 +21,7 @@ from absl import app, flags
 
 from synergy_suite import fileio
 from synergy_suite.agents import experiment
+from synergy_suite.agents.npg import teacher
 from synergy_suite.tasks import action_spaces, objects
 
 _OUT = flags.DEFINE_string("out", "results/experiment", "Tables and figures.")
@@ -44,6 +45,10 @@ _DAGGER_ROUNDS = flags.DEFINE_integer("dagger_rounds", 0, "DAgger rounds after t
                                       "(needs --demo_episodes).")
 _OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation time_fraction "
                                   "(off in the paper).")
+_TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), "Scripted plan "
+                              "of the demonstrations and DAgger labels: default, or "
+                              "selected (per run, by trial: the default or the grasp-aligned "
+                              "geometry and, in synergy spaces, the grasp synergy).")
 
 
 def config_from_flags() -> experiment.ExperimentConfig:
@@ -61,7 +66,8 @@ def config_from_flags() -> experiment.ExperimentConfig:
         eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
         num_actors=_NUM_ACTORS.value, synergy_dir=_SYNERGY_DIR.value,
         demo_episodes=_DEMOS.value, init_log_std=_INIT_LOG_STD.value,
-        dagger_rounds=_DAGGER_ROUNDS.value, observe_time=_OBSERVE_TIME.value)
+        dagger_rounds=_DAGGER_ROUNDS.value, observe_time=_OBSERVE_TIME.value,
+        teacher=_TEACHER.value)
 
 
 def main(argv):

@@ -17,7 +17,7 @@ from absl import app, flags
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import tasks
 from synergy_suite.agents import executors
-from synergy_suite.agents.npg import builder, config as config_lib, training
+from synergy_suite.agents.npg import builder, config as config_lib, teacher, training
 
 _PRESET = flags.DEFINE_enum("preset", "default", list(config_lib.PRESETS),
                             "default: sized for ~1 hour on 2 cores; paper: 5000 iterations "
@@ -53,6 +53,10 @@ _DAGGER_EPISODES = flags.DEFINE_integer("dagger_episodes", 30, "Episodes per DAg
 _OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation time_fraction "
                                   "(off in the paper; clones of the timed scripted plan "
                                   "need it).")
+_TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), "Scripted plan "
+                              "of the demonstrations and DAgger labels: default, or "
+                              "selected (per run, by trial: the default or the grasp-aligned "
+                              "geometry and, in synergy spaces, the grasp synergy).")
 
 
 def config_from_flags() -> config_lib.TrainConfig:
@@ -68,7 +72,7 @@ def config_from_flags() -> config_lib.TrainConfig:
         eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
         checkpoint_every=_CHECKPOINT_EVERY.value, demo_episodes=_DEMOS.value,
         dagger_rounds=_DAGGER_ROUNDS.value, dagger_episodes=_DAGGER_EPISODES.value,
-        observe_time=_OBSERVE_TIME.value,
+        observe_time=_OBSERVE_TIME.value, teacher=_TEACHER.value,
         npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
                                 init_log_std=_INIT_LOG_STD.value))
 

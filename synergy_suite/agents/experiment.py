@@ -49,6 +49,7 @@ class ExperimentConfig:
     init_log_std: float = config_lib.NPGConfig.init_log_std
     dagger_rounds: int = 0  # DAgger rounds after the cloning (needs demo_episodes)
     observe_time: bool = False  # the time_fraction observation (off in the paper)
+    teacher: str = "default"  # the scripted plan of demonstrations and DAgger labels
 
     @property
     def steps_per_run(self) -> int:
@@ -70,7 +71,7 @@ class ExperimentConfig:
             num_actors=self.num_actors, executor=self.executor, eval_every=self.eval_every,
             eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
             dagger_rounds=self.dagger_rounds, observe_time=self.observe_time,
-            npg=config_lib.NPGConfig(init_log_std=self.init_log_std))
+            teacher=self.teacher, npg=config_lib.NPGConfig(init_log_std=self.init_log_std))
 
     def run_dir(self, object_name, action_space, seed) -> str:
         return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
@@ -125,6 +126,8 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
                 + (f", {config.dagger_rounds} DAgger rounds" if config.dagger_rounds else "")
                 + f" + DAPG's augmented gradient, initial log-std {config.init_log_std}"
                 + (", time observed" if config.observe_time else "")
+                + (f", teacher {config.teacher} (grasp trials in each run's "
+                   "teacher.json, on top)" if config.teacher != "default" else "")
                 + f"; {config.imitation_steps_per_run:,} env steps of demonstrations and "
                 "DAgger on top of the budget)"
                 if config.demo_episodes else "; from scratch")

@@ -8,6 +8,7 @@ forearm's weight, so lifting takes its largest command.
 """
 
 import dataclasses
+from typing import Dict, Optional
 
 import numpy as np
 from dm_control.utils import inverse_kinematics
@@ -43,18 +44,34 @@ def grasp_center(prop) -> np.ndarray:
     return vertices[np.argmin(np.linalg.norm(vertices - com, axis=1))]
 
 
-def solve_arm(physics, hand, target, joints=PLACING_JOINTS) -> np.ndarray:
+def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
+              fixed: Optional[Dict[str, float]] = None) -> np.ndarray:
     """The 6 arm joint positions that put `S_grasp` at `target`; physics is untouched.
 
-    IK over `joints` (the rest keep their positions), clipped to the joint
-    ranges (dm_control's IK ignores them).
+    IK over `joints`; the rest keep their positions, or the values in `fixed`
+    (arm joint name -> qpos). Clipped to the joint ranges (dm_control's IK
+    ignores them).
     """
+    if fixed:
+        physics = physics.copy(share_model=True)
+        adr = physics.bind(hand.arm_joints).qposadr
+        for name, value in fixed.items():
+            physics.data.qpos[adr[adroit.ARM_JOINTS.index(name)]] = value
+        physics.forward()
     result = inverse_kinematics.qpos_from_site_pose(
         physics, hand.palm_site.full_identifier, target_pos=target,
         joint_names=[f"{hand.mjcf_model.model}/{j}" for j in joints],
         tol=1e-4, max_steps=200, inplace=False)
     arm = physics.bind(hand.arm_joints)
     return np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
+
+
+def reach_error(physics, hand, q, target) -> float:
+    """How far (m) `S_grasp` lands from `target` with the arm at `q`; physics untouched."""
+    physics = physics.copy(share_model=True)
+    physics.data.qpos[physics.bind(hand.arm_joints).qposadr] = q
+    physics.forward()
+    return float(np.linalg.norm(physics.bind(hand.palm_site).xpos - target))
 
 
 def place_grasp_point(physics, hand, target) -> np.ndarray:

@@ -5,16 +5,20 @@ Why: before any learning, it measures what each action space allows. One plan
 through every space; the arm is steered the same way in all of them, and only
 the fingers differ:
 - `joints`: the open hand blends into a scripted power grasp;
-- `synergy_closure`: z at the centre of the latent box, closure c from 0 to 1;
+- `synergy_closure`: z at the plan's grasp synergy (default: the centre of the
+  latent box), closure c from 0 to 1;
 - `synergy`, `pca`: these spaces decode no open hand, so the coordinates move
   from the most open pose the space can decode (searched on a grid over
-  [-1, 1]^k) to the centre of the box.
+  [-1, 1]^k) to the grasp synergy.
+A grasp-aligned plan also presents the hand as the grasp data saw it: turned
+to the object's yaw and set back by the object's own distance.
 It reads the object and target positions from physics (privileged state), so
 it is a reference, not an agent.
 """
 
 import dataclasses
 import itertools
+from typing import Optional, Tuple
 
 import mujoco
 import numpy as np
@@ -35,13 +39,46 @@ class RelocatePlan:
     replan_every: int = 10  # steps between IK solves while carrying
     closure: float = 0.9  # joints: finger flexion of the power grasp
     open_grid: int = 5  # grid points per synergy coordinate for the most open pose
+    # Grasp-aligned plans (`grasp_aligned`): turn the hand (ARRy) so the object lies
+    # across the fingers as in the grasp data, trying yaw fractions 1, 3/4, ... 0
+    # of the full turn until the palm can still reach within reach_tolerance.
+    align_yaw: bool = False
+    yaw_steps: int = 4
+    reach_tolerance: float = 0.01  # m
+    # The synergy coordinates the fingers close to (synergy spaces and pca; for
+    # synergy_closure without c); None: the centre of the box, 0.
+    grasp_synergy: Optional[Tuple[float, ...]] = None
+    # Wrist flexion WRJ0 (rad; negative lifts the fingers) held while approaching
+    # and returned to home while closing: a hand that cannot open (synergy, pca)
+    # then comes down without its half-closed fingers pushing the object away.
+    # None: home throughout.
+    approach_wrist: Optional[float] = None
 
     def __post_init__(self):
         if not 0 < self.descend_at < self.close_at < self.carry_at:
             raise ValueError("need 0 < descend_at < close_at < carry_at, got "
                              f"{self.descend_at}, {self.close_at}, {self.carry_at}")
-        if self.ramp_steps < 1 or self.replan_every < 1 or self.open_grid < 2:
-            raise ValueError("ramp_steps and replan_every must be >= 1, open_grid >= 2")
+        if (self.ramp_steps < 1 or self.replan_every < 1 or self.open_grid < 2
+                or self.yaw_steps < 1):
+            raise ValueError("ramp_steps, replan_every and yaw_steps must be >= 1, "
+                             "open_grid >= 2")
+
+    @classmethod
+    def grasp_aligned(cls, object_name: str, **overrides) -> "RelocatePlan":
+        """The plan that presents the hand as the grasp data saw it: the object's
+        own set-back (the middle of its synthesis band) and the yaw turned."""
+        from synergy_suite.data import grasps  # the synthesis owns the per-object bands
+        low, high = grasps.sampler_for(object_name).set_back
+        return cls(**{"set_back": (low + high) / 2, "align_yaw": True, **overrides})
+
+
+def grasp_yaw(quaternion) -> float:
+    """The hand yaw (rad, in [-pi/2, pi/2)) that lays the object across the fingers
+    as the grasp data hold it: object yaw 0 or pi relative to the hand."""
+    rotation = np.empty(9)
+    mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
+    yaw = np.arctan2(rotation[3], rotation[0])
+    return float((yaw + np.pi / 2) % np.pi - np.pi / 2)
 
 
 def most_open_synergy(action_space, grid: int = 5) -> np.ndarray:
@@ -65,7 +102,14 @@ class ScriptedRelocatePolicy:
     def __init__(self, env, plan: RelocatePlan = RelocatePlan()):
         self._env, self._plan = env, plan
         self._space = env.task.action_space
-        self._open_synergy = None
+        self._open_synergy, self._grasp = None, None
+        if self._space.name != "joints":
+            size = self._space.synergy_size - (self._space.name == "synergy_closure")
+            self._grasp = np.zeros(size) if plan.grasp_synergy is None else np.asarray(
+                plan.grasp_synergy, np.float64)
+            if self._grasp.shape != (size,):
+                raise ValueError(f"the {self._space.name} space closes to {size} synergy "
+                                 f"coordinates; the plan gives {self._grasp.shape[0]}")
         if self._space.name in ("synergy", "pca"):
             self._open_synergy = most_open_synergy(self._space, plan.open_grid)
 
@@ -78,9 +122,9 @@ class ScriptedRelocatePolicy:
             return space.from_control(np.clip(full, self._ranges[:, 0], self._ranges[:, 1]))
         size = space.synergy_size
         if space.name == "synergy_closure":
-            synergy = np.append(np.zeros(size - 1), 2.0 * closure - 1.0)
-        else:
-            synergy = (1.0 - closure) * self._open_synergy  # to the centre, 0
+            synergy = np.append(self._grasp, 2.0 * closure - 1.0)
+        else:  # from the most open pose to the grasp
+            synergy = (1.0 - closure) * self._open_synergy + closure * self._grasp
         return np.concatenate([synergy, space.arm_action(control)])
 
     def _start(self):
@@ -93,13 +137,31 @@ class ScriptedRelocatePolicy:
         rotation = np.empty(9)
         mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
         center = position + rotation.reshape(3, 3) @ scripted.grasp_center(task.prop)
-        self._grasp_point = center + np.array([0.0, -plan.set_back, 0.0])
         self._target = np.array(physics.bind(task.target_site).xpos)
         self._step = 0
         self._bias = np.zeros(6)
         self._goal = None
-        self._set_goal(scripted.solve_arm(physics, hand,
-                                          self._grasp_point + [0.0, 0.0, plan.hover]))
+        self._fixed, self._placing, self._carrying = None, scripted.PLACING_JOINTS, \
+            adroit.ARM_JOINTS
+        if not plan.align_yaw:
+            self._grasp_point = center + np.array([0.0, -plan.set_back, 0.0])
+            self._set_goal(scripted.solve_arm(physics, hand,
+                                              self._grasp_point + [0.0, 0.0, plan.hover]))
+            return
+        # The yaw stays fixed from here on; the other joints place and carry.
+        self._placing = tuple(j for j in scripted.PLACING_JOINTS if j != "ARRy")
+        self._carrying = tuple(j for j in adroit.ARM_JOINTS if j != "ARRy")
+        full = grasp_yaw(quaternion)
+        for fraction in np.linspace(1.0, 0.0, plan.yaw_steps + 1):
+            yaw = fraction * full
+            self._fixed = {"ARRy": yaw}
+            self._grasp_point = center + plan.set_back * np.array(
+                [np.sin(yaw), -np.cos(yaw), 0.0])
+            hover = self._grasp_point + [0.0, 0.0, plan.hover]
+            q = scripted.solve_arm(physics, hand, hover, self._placing, self._fixed)
+            if scripted.reach_error(physics, hand, q, hover) < plan.reach_tolerance:
+                break
+        self._set_goal(q)
 
     def _set_goal(self, q, restart_ramp=True):
         if restart_ramp:
@@ -114,14 +176,15 @@ class ScriptedRelocatePolicy:
         physics, task, plan, k = self._env.physics, self._env.task, self._plan, self._step
         hand = task.hand
         if k == plan.descend_at:
-            self._set_goal(scripted.solve_arm(physics, hand, self._grasp_point))
+            self._set_goal(scripted.solve_arm(physics, hand, self._grasp_point,
+                                              self._placing, self._fixed))
         if k >= plan.carry_at and (k - plan.carry_at) % plan.replan_every == 0:
             # The object sits where it sits in the hand: carry the palm so the object
             # lands on the target.
             offset = np.array(physics.bind(hand.palm_site).xpos) - task.prop.get_pose(
                 physics)[0]
             self._set_goal(scripted.solve_arm(physics, hand, self._target + offset,
-                                              joints=adroit.ARM_JOINTS),
+                                              self._carrying, self._fixed),
                            restart_ramp=k == plan.carry_at)
         ramp = min(1.0, (k - self._ramp_start + 1) / plan.ramp_steps)
         feed_forward = self._ramp_from + ramp * (self._goal / scripted.SERVO_RATIO
@@ -129,8 +192,10 @@ class ScriptedRelocatePolicy:
         if ramp >= 1.0:
             self._bias += plan.integral_gain * (
                 self._goal - np.array(physics.bind(hand.arm_joints).qpos))
-        control = np.concatenate([feed_forward + self._bias,
-                                  self._home[6:ARM_AND_WRIST]])
         closure = np.clip((k - plan.close_at + 1) / (plan.carry_at - plan.close_at), 0.0, 1.0)
+        wrist = self._home[6:ARM_AND_WRIST].copy()
+        if plan.approach_wrist is not None:
+            wrist[1] += (1.0 - closure) * (plan.approach_wrist - wrist[1])
+        control = np.concatenate([feed_forward + self._bias, wrist])
         self._step += 1
         return self._fingers_action(float(closure), control)

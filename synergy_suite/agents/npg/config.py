@@ -3,6 +3,8 @@
 import dataclasses
 from typing import Tuple
 
+from synergy_suite.agents.npg import teacher
+
 
 @dataclasses.dataclass(frozen=True)
 class NPGConfig:
@@ -73,6 +75,9 @@ class TrainConfig:
     # The observation `time_fraction` (steps / time_limit), off in the paper. The
     # scripted plan is timed by its step counter: a clone of it needs the time.
     observe_time: bool = False
+    # The scripted plan that labels demonstrations and DAgger rounds: `default`, or
+    # `selected` by trial per run (geometry and grasp synergy; agents/npg/teacher.py).
+    teacher: str = "default"
     npg: NPGConfig = NPGConfig()
 
     def __post_init__(self):
@@ -87,6 +92,7 @@ class TrainConfig:
         if self.dagger_rounds and not self.demo_episodes:
             raise ValueError("dagger_rounds needs demo_episodes > 0: DAgger refines a clone "
                              "of the demonstrations")
+        teacher.check_name(self.teacher)
         if self.executor not in ("local", "process", "ray"):
             raise ValueError(f"executor must be local, process or ray, got {self.executor!r}")
 

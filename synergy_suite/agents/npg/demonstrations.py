@@ -44,13 +44,14 @@ class Demonstrations:
 
 
 def collect(env, episodes: int, seed: int, progress: bool = True, snapshot=None,
-            round_index: int = 0, noisy: bool = False) -> Demonstrations:
+            round_index: int = 0, noisy: bool = False, plan=None) -> Demonstrations:
     """`episodes` scripted episodes on `env` (a relocate task), seeded from `seed`.
 
     With a policy `snapshot`, that policy acts (its mean, or with `noisy` a sample
     at its own log-std, as NPG will explore) and the scripted policy only labels
     each visited state with the action it would take (a DAgger round; the noise
-    makes it DART-like). `round_index` gives each round its own episodes.
+    makes it DART-like). `round_index` gives each round its own episodes. `plan`
+    is the scripted policy's RelocatePlan (default: its defaults).
     """
     from synergy_suite.tasks import relocate, scripted_policy  # physics side only
     if not isinstance(getattr(env, "task", None), relocate.Relocate):
@@ -59,7 +60,8 @@ def collect(env, episodes: int, seed: int, progress: bool = True, snapshot=None,
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     spec = env.action_spec()
-    expert = scripted_policy.ScriptedRelocatePolicy(env)
+    expert = scripted_policy.ScriptedRelocatePolicy(
+        env, scripted_policy.RelocatePlan() if plan is None else plan)
     learner = None if snapshot is None else acting.NumpyPolicy(snapshot)
     observations, actions, successes, returns = [], [], [], []
     seeds = acting.episode_seeds(seed + _DEMO_SALT, round_index, episodes)
@@ -121,7 +123,7 @@ def load(path: str, obs_dim: int, action_dim: int) -> Demonstrations:
 
 
 def load_or_collect(workdir: str, env, episodes: int, seed: int, obs_dim: int,
-                    action_dim: int, progress: bool = True) -> Demonstrations:
+                    action_dim: int, progress: bool = True, plan=None) -> Demonstrations:
     """The run's demonstrations: read back from `workdir`, or collected and saved there."""
     path = os.path.join(workdir, FILE_NAME)
     if os.path.exists(path):
@@ -130,7 +132,7 @@ def load_or_collect(workdir: str, env, episodes: int, seed: int, obs_dim: int,
             raise DemonstrationError(f"{path} holds {demos.episodes} episodes, the run "
                                      f"asks for {episodes}; use another --workdir")
         return demos
-    demos = collect(env, episodes, seed, progress)
+    demos = collect(env, episodes, seed, progress, plan=plan)
     os.makedirs(workdir, exist_ok=True)
     save(path, demos)
     return demos

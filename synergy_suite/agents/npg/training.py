@@ -111,13 +111,15 @@ class TrainingLoop:
     def _use_demonstrations(self, env, warm_start: bool):
         """Scripted demonstrations (collected once, kept in the workdir): behaviour
         cloning and DAgger rounds on a fresh run, the augmented gradient on every run."""
-        from synergy_suite.agents.npg import demonstrations
+        from synergy_suite.agents.npg import demonstrations, teacher
         config = self._config
         try:
+            plan = teacher.make_plan(self._workdir, env, config.teacher, config.seed,
+                                     progress=self._progress)
             demos = demonstrations.load_or_collect(
                 self._workdir, env, config.demo_episodes, config.seed, self._obs_dim,
-                self._action_dim, progress=self._progress)
-        except demonstrations.DemonstrationError as e:
+                self._action_dim, progress=self._progress, plan=plan)
+        except (demonstrations.DemonstrationError, teacher.TeacherError) as e:
             raise CheckpointError(str(e)) from e
         self._learner.set_demonstrations(demos.observations, demos.actions)
         if not warm_start:
@@ -135,7 +137,7 @@ class TrainingLoop:
             visited = demonstrations.collect(
                 env, config.dagger_episodes, config.seed, progress=self._progress,
                 snapshot=self._learner.get_variables(["policy"])[0], round_index=round_index,
-                noisy=config.dagger_noise)
+                noisy=config.dagger_noise, plan=plan)
             clone_success.append(visited.success_rate)
             data = demonstrations.concatenate([data, visited])
             fit = self._learner.warm_start(data.observations, data.actions)

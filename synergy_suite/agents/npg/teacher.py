@@ -1,0 +1,153 @@
+"""The scripted teacher of a run: which plan labels its demonstrations and DAgger rounds.
+
+Why a choice: one fixed plan teaches each action space only as well as that
+plan can act in it; its z = 0 grasp holds the camera, hammer and flashlight in
+no episode. The `selected` teacher picks by trial, per run, among
+- geometries: the default plan, and the grasp-aligned one (hand turned to
+  the object's yaw and set back as in the grasp data); in the spaces that
+  cannot open the hand (synergy, pca), each also with the wrist raised while
+  approaching;
+- for the synergy spaces, the grasp synergy the fingers close to (a grid of
+  `levels` per coordinate).
+1. screen: every candidate runs `screen_episodes` episodes;
+2. final: the `finalists` best run `final_episodes` fresh episodes each; the
+   most successful (then the highest mean return) teaches.
+Every episode is seeded from the run's seed, so the choice is deterministic;
+it is kept in the workdir (`teacher.json`) with the env steps it cost.
+"""
+
+import dataclasses
+import itertools
+import json
+import os
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+from tqdm import tqdm
+
+from synergy_suite.agents.npg import acting
+from synergy_suite.fileio import atomic_write
+
+TEACHERS = ("default", "selected")
+FILE_NAME = "teacher.json"
+_SELECTION_SALT = 7_331  # selection episodes differ from demonstrations and training
+
+
+class TeacherError(ValueError):
+    """A teacher file in a workdir that cannot be used; names the file."""
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspSelection:
+    levels: Tuple[float, ...] = (-1.0, 0.0, 1.0)
+    approach_wrist: float = -0.5  # rad, the wrist-up geometries (synergy and pca)
+    screen_episodes: int = 2
+    finalists: int = 5
+    final_episodes: int = 12
+
+    def __post_init__(self):
+        if (len(self.levels) < 1 or self.screen_episodes < 1 or self.finalists < 1
+                or self.final_episodes < 1):
+            raise ValueError("grasp selection needs levels and at least one screen "
+                             "episode, finalist and final episode")
+        if not all(-1.0 <= v <= 1.0 for v in self.levels):
+            raise ValueError(f"levels must lie in [-1, 1], got {self.levels}")
+
+
+def check_name(name: str) -> str:
+    if name not in TEACHERS:
+        raise ValueError(f"unknown teacher {name!r}; known: {', '.join(TEACHERS)}")
+    return name
+
+
+def _score(env, plan, seeds: Sequence[int]) -> Tuple[int, float]:
+    """(successes, mean return) of the scripted plan on these episodes."""
+    from synergy_suite.tasks import scripted_policy
+    policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+    successes, total = 0, 0.0
+    for seed in seeds:
+        acting.seed_environment(env, seed)
+        timestep = env.reset()
+        while not timestep.last():
+            timestep = env.step(policy(timestep))
+            total += timestep.reward
+        successes += bool(env.task.episode_success)
+    return successes, total / len(seeds)
+
+
+def candidate_plans(env, selection: GraspSelection = GraspSelection()) -> List[Dict]:
+    """Every (geometry, grasp synergy) the selection tries, as plan keyword arguments."""
+    from synergy_suite.tasks import scripted_policy
+    space = env.task.action_space
+    if space.name == "joints":
+        grid = [None]  # the scripted power grasp: nothing to choose
+    else:
+        size = space.synergy_size - (space.name == "synergy_closure")
+        grid = [tuple(p) for p in itertools.product(selection.levels, repeat=size)]
+    object_name = env.task.prop.mjcf_model.model
+    geometries = {"default": scripted_policy.RelocatePlan(),
+                  "grasp_aligned": scripted_policy.RelocatePlan.grasp_aligned(object_name)}
+    if space.name in ("synergy", "pca"):  # no open hand: also approach with the wrist up
+        geometries.update({f"{g}_wrist_up": dataclasses.replace(
+            plan, approach_wrist=selection.approach_wrist)
+            for g, plan in list(geometries.items())})
+    return [dict(dataclasses.asdict(plan), grasp_synergy=synergy, geometry=g)
+            for g, plan in geometries.items() for synergy in grid]
+
+
+def plan_from(candidate: Dict):
+    """The RelocatePlan of a candidate (as candidate_plans or teacher.json hold it)."""
+    from synergy_suite.tasks import scripted_policy
+    fields = {k: v for k, v in candidate.items() if k != "geometry"}
+    if fields.get("grasp_synergy") is not None:
+        fields["grasp_synergy"] = tuple(float(v) for v in fields["grasp_synergy"])
+    return scripted_policy.RelocatePlan(**fields)
+
+
+def select_plan(env, seed: int, selection: GraspSelection = GraspSelection(),
+                progress: bool = True) -> Dict[str, object]:
+    """The candidate plan that succeeds most often on `env`, and the trials."""
+    from synergy_suite.tasks import scripted_policy
+    candidates = candidate_plans(env, selection)
+    screen_seeds = acting.episode_seeds(seed + _SELECTION_SALT, 0, selection.screen_episodes)
+    final_seeds = acting.episode_seeds(seed + _SELECTION_SALT, 1, selection.final_episodes)
+    screened: List[Tuple[int, float, int]] = []
+    for i, candidate in enumerate(tqdm(candidates, desc="teacher trials", unit="plan",
+                                       disable=not progress)):
+        screened.append((*_score(env, plan_from(candidate), screen_seeds), i))
+    screened.sort(key=lambda t: (-t[0], -t[1], t[2]))  # ties: the candidate order
+    finals = []
+    for successes, mean_return, i in screened[:selection.finalists]:
+        final = _score(env, plan_from(candidates[i]), final_seeds)
+        finals.append(dict(plan=candidates[i], screen_successes=successes,
+                           screen_return=mean_return, final_successes=final[0],
+                           final_return=final[1]))
+    best = max(finals, key=lambda f: (f["final_successes"], f["final_return"]))
+    episodes = (len(candidates) * selection.screen_episodes
+                + len(finals) * selection.final_episodes)
+    return dict(plan=best["plan"], finalists=finals, episodes=episodes,
+                env_steps=episodes * env.task.config.time_limit,
+                selection=dataclasses.asdict(selection))
+
+
+def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool = True,
+              selection: GraspSelection = GraspSelection()):
+    """The run's scripted plan: `default`, or the `selected` one, chosen by trial
+    (read back from `workdir` where an earlier start chose it)."""
+    from synergy_suite.tasks import scripted_policy  # physics side only
+    check_name(name)
+    if name == "default":
+        return scripted_policy.RelocatePlan()
+    path = None if workdir is None else os.path.join(workdir, FILE_NAME)
+    if path is not None and os.path.exists(path):
+        try:
+            with open(path) as f:
+                return plan_from(json.load(f)["plan"])
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+            raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it to "
+                               "choose the plan again") from e
+    chosen = select_plan(env, seed, selection, progress=progress)
+    if path is not None:
+        os.makedirs(workdir, exist_ok=True)
+        atomic_write(path, json.dumps(chosen, indent=1).encode())
+    return plan_from(chosen["plan"])

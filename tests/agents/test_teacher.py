@@ -1,0 +1,154 @@
+"""The selected teacher: candidates, a deterministic choice by trial, teacher.json."""
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from synergy_suite import tasks
+from synergy_suite.agents.npg import builder, demonstrations, teacher
+from synergy_suite.agents.npg.config import TrainConfig
+from synergy_suite.tasks import scripted_policy
+
+_TINY = teacher.GraspSelection(levels=(0.0, 1.0), screen_episodes=1, finalists=2,
+                               final_episodes=1)
+
+
+def _env(space, name="relocate_banana", time_limit=30):
+    return tasks.load(name, time_limit=time_limit, action_space=space)
+
+
+@pytest.mark.parametrize("space,geometries,grid", [
+    ("joints", 2, 1), ("synergy", 4, 2 ** 4), ("synergy_closure", 2, 2 ** 4),
+    ("pca", 4, 2 ** 4)])
+def test_candidates_cover_the_geometries_and_the_synergy_grid(space, geometries, grid):
+    candidates = teacher.candidate_plans(_env(space), _TINY)
+    assert len(candidates) == geometries * grid
+    names = [c["geometry"] for c in candidates]
+    assert all(names.count(g) == grid for g in set(names)) and len(set(names)) == geometries
+    plans = {c["geometry"]: teacher.plan_from(c) for c in candidates}
+    aligned = plans["grasp_aligned"]
+    assert aligned.align_yaw and aligned.set_back == pytest.approx(0.08)  # the banana's band
+    assert not plans["default"].align_yaw
+    assert aligned.approach_wrist is None and plans["default"].approach_wrist is None
+    if geometries == 4:  # no open hand in this space: the wrist comes up instead
+        assert plans["grasp_aligned_wrist_up"].approach_wrist == _TINY.approach_wrist
+        assert plans["grasp_aligned_wrist_up"].align_yaw
+    if space != "joints":
+        assert {c["grasp_synergy"] for c in candidates} == set(
+            itertools.product((0.0, 1.0), repeat=4))
+
+
+def test_selection_is_deterministic_and_counts_its_steps():
+    env = _env("synergy_closure")
+    first = teacher.select_plan(env, seed=3, selection=_TINY, progress=False)
+    again = teacher.select_plan(env, seed=3, selection=_TINY, progress=False)
+    assert first == again
+    candidates = teacher.candidate_plans(env, _TINY)
+    assert first["plan"] in candidates
+    assert first["episodes"] == len(candidates) * 1 + 2 * 1
+    assert first["env_steps"] == first["episodes"] * 30
+    best = max(first["finalists"], key=lambda f: (f["final_successes"], f["final_return"]))
+    assert best["plan"] == first["plan"]
+
+
+def test_make_plan_keeps_its_choice_and_refuses_a_broken_file(tmp_path, monkeypatch):
+    env = _env("synergy")
+    plan = teacher.make_plan(str(tmp_path), env, "selected", seed=0, progress=False,
+                             selection=_TINY)
+    path = tmp_path / teacher.FILE_NAME
+    chosen = json.loads(path.read_text())
+    assert teacher.plan_from(chosen["plan"]) == plan and len(plan.grasp_synergy) == 4
+    assert chosen["episodes"] == 4 * 2 ** 4 + 2
+
+    def never(*args, **kwargs):
+        raise AssertionError("a kept choice is not made again")
+    monkeypatch.setattr(teacher, "select_plan", never)
+    assert teacher.make_plan(str(tmp_path), env, "selected", seed=0) == plan
+    assert teacher.make_plan(str(tmp_path), env, "default", seed=0) == (
+        scripted_policy.RelocatePlan())
+    path.write_text("{broken")
+    with pytest.raises(teacher.TeacherError, match="not a readable teacher file"):
+        teacher.make_plan(str(tmp_path), env, "selected", seed=0)
+    assert path.read_text() == "{broken"  # left as is
+    with pytest.raises(ValueError, match="unknown teacher 'best'"):
+        teacher.make_plan(str(tmp_path), env, "best", seed=0)
+    with pytest.raises(ValueError, match="unknown teacher"):
+        TrainConfig(teacher="best")
+
+
+def test_a_run_with_the_selected_teacher_labels_with_its_plan(tmp_path):
+    from synergy_suite.agents import executors
+    from synergy_suite.agents.npg import training
+    config = TrainConfig(task="relocate_banana", action_space="synergy_closure", seed=2,
+                         iterations=1, episodes_per_iteration=2, time_limit=30,
+                         executor="local", eval_every=1, eval_episodes=1, demo_episodes=2,
+                         teacher="selected")
+    factory = builder.make_env_factory(config)
+    candidate = teacher.candidate_plans(factory(), _TINY)[-1]  # aligned, z = (1, 1, 1, 1)
+    assert candidate["geometry"] == "grasp_aligned"
+    (tmp_path / teacher.FILE_NAME).write_text(json.dumps({"plan": candidate}))
+    training.TrainingLoop(config, str(tmp_path), factory, executors.LocalExecutor(factory),
+                          progress=False)
+    obs_dim, action_dim = builder.environment_shapes(factory())
+    demos = demonstrations.load(str(tmp_path / demonstrations.FILE_NAME), obs_dim,
+                                action_dim)
+    expected = demonstrations.collect(factory(), 2, seed=2, progress=False,
+                                      plan=teacher.plan_from(candidate))
+    default = demonstrations.collect(factory(), 2, seed=2, progress=False)
+    np.testing.assert_array_equal(demos.actions, expected.actions)
+    assert not np.allclose(demos.actions, default.actions)
+    np.testing.assert_array_equal(demos.actions[:, :4], 1.0)  # closes towards z = 1
+
+
+@pytest.mark.parametrize("yaw,expected", [(0.3, 0.3), (np.pi - 0.2, -0.2),
+                                          (np.pi / 2 + 0.1, -np.pi / 2 + 0.1),
+                                          (-2.0, np.pi - 2.0)])
+def test_grasp_yaw_lays_the_object_across_the_fingers(yaw, expected):
+    quaternion = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    assert scripted_policy.grasp_yaw(quaternion) == pytest.approx(expected)
+
+
+def test_the_aligned_plan_turns_the_hand_to_the_object():
+    env = _env("joints", time_limit=60)
+    plan = scripted_policy.RelocatePlan.grasp_aligned("banana")
+    policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+    arry = list(env.task.hand.arm_joints).index(
+        next(j for j in env.task.hand.arm_joints if j.name == "ARRy"))
+    turned = 0
+    for episode in range(4):
+        timestep = env.reset()
+        wanted = scripted_policy.grasp_yaw(env.task.prop.get_pose(env.physics)[1])
+        while not timestep.last():
+            timestep = env.step(policy(timestep))
+        yaw = env.physics.bind(env.task.hand.arm_joints).qpos[arry]
+        # The hand turns the object's way, at most as far as it must.
+        assert np.sign(yaw) == np.sign(wanted) or abs(yaw) < 0.02
+        assert abs(yaw) <= abs(wanted) + 0.05
+        turned += abs(yaw) > 0.1
+    assert turned >= 1
+
+
+def test_the_wrist_is_raised_while_approaching_and_home_once_closed():
+    env = _env("synergy", time_limit=100)
+    plan = scripted_policy.RelocatePlan(approach_wrist=-0.5)
+    policy, home = scripted_policy.ScriptedRelocatePolicy(env, plan), None
+    timestep, commands = env.reset(), []
+    home = env.task.hand.home_control(env.physics)[7]
+    while not timestep.last():
+        action = policy(timestep)
+        commands.append(env.task.action_space.to_control(action)[7])  # WRJ0
+        timestep = env.step(action)
+    assert commands[0] == pytest.approx(-0.5) and commands[plan.close_at - 1] == (
+        pytest.approx(-0.5))
+    assert commands[plan.carry_at] == pytest.approx(home)
+    assert np.all(np.diff(commands[plan.close_at - 1:plan.carry_at]) > 0)
+
+
+def test_a_grasp_synergy_of_the_wrong_size_is_refused():
+    env = _env("synergy_closure")
+    env.reset()
+    with pytest.raises(ValueError, match="closes to 4 synergy coordinates; the plan gives 2"):
+        scripted_policy.ScriptedRelocatePolicy(
+            env, scripted_policy.RelocatePlan(grasp_synergy=(0.0, 0.0)))
