@@ -87,6 +87,9 @@ def main(argv):
     writer.writeheader()
     writer.writerows(results)
     fileio.atomic_write(os.path.join(_OUT.value, "results.csv"), buffer.getvalue().encode())
+    if config.demo_episodes:
+        fileio.atomic_write(os.path.join(_OUT.value, "teachers.md"),
+                            experiment.teacher_table(config).encode())
     experiment.figure5(config, os.path.join(_OUT.value, "figure5.png"))
     if _FRAMES.value:
         for name in config.objects:

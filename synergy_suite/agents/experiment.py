@@ -162,6 +162,39 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _read_json(path: str) -> Dict:
+    if not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        return json.load(f)
+
+
+def teacher_table(config: ExperimentConfig) -> str:
+    """Markdown, one row per run: what taught it and how well (from its workdir files)."""
+    def percent(value):
+        return "—" if value is None else f"{100 * value:.0f}"
+
+    lines = ["| object | action space | seed | teacher plan | grasp synergy | trial steps "
+             "| demonstrations % | last DAgger round % | final policy % |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, space, seed in config.runs():
+        run_dir = config.run_dir(name, space, seed)
+        chosen = _read_json(os.path.join(run_dir, "teacher.json"))
+        demos = _read_json(os.path.join(run_dir, "demonstrations.json"))
+        result = _read_json(result_path(run_dir))
+        plan = chosen.get("plan", {})
+        synergy = plan.get("grasp_synergy")
+        rounds = demos.get("dagger_clone_success_rates") or [None]
+        lines.append(" | ".join([
+            f"| {name}", space, str(seed),
+            plan.get("geometry", config.teacher if config.demo_episodes else "—"),
+            "—" if synergy is None else "(" + ", ".join(f"{v:g}" for v in synergy) + ")",
+            f"{chosen['env_steps']:,}" if chosen else "0",
+            percent(demos.get("demo_success_rate")), percent(rounds[-1]),
+            percent(result.get("success_rate"))]) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def figure5(config: ExperimentConfig, path: str):
     """Per action space: mean +- std over objects and seeds of return and success vs steps."""
     import matplotlib
