@@ -52,6 +52,7 @@ def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
     (arm joint name -> qpos). Clipped to the joint ranges (dm_control's IK
     ignores them).
     """
+    inplace = bool(fixed)  # the IK may then work on this copy instead of its own
     if fixed:
         physics = physics.copy(share_model=True)
         adr = physics.bind(hand.arm_joints).qposadr
@@ -61,7 +62,7 @@ def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
     result = inverse_kinematics.qpos_from_site_pose(
         physics, hand.palm_site.full_identifier, target_pos=target,
         joint_names=[f"{hand.mjcf_model.model}/{j}" for j in joints],
-        tol=1e-4, max_steps=200, inplace=False)
+        tol=1e-4, max_steps=200, inplace=inplace)
     arm = physics.bind(hand.arm_joints)
     return np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
 

@@ -72,6 +72,11 @@ class RelocatePlan:
         return cls(**{"set_back": (low + high) / 2, "align_yaw": True, **overrides})
 
 
+def grasp_synergy_size(action_space) -> int:
+    """How many synergy coordinates a grasp has in this space (synergy_closure: not c)."""
+    return action_space.synergy_size - (action_space.name == "synergy_closure")
+
+
 def grasp_yaw(quaternion) -> float:
     """The hand yaw (rad, in [-pi/2, pi/2)) that lays the object across the fingers
     as the grasp data hold it: object yaw 0 or pi relative to the hand."""
@@ -104,12 +109,12 @@ class ScriptedRelocatePolicy:
         self._space = env.task.action_space
         self._open_synergy, self._grasp = None, None
         if self._space.name != "joints":
-            size = self._space.synergy_size - (self._space.name == "synergy_closure")
+            size = grasp_synergy_size(self._space)
             self._grasp = np.zeros(size) if plan.grasp_synergy is None else np.asarray(
                 plan.grasp_synergy, np.float64)
             if self._grasp.shape != (size,):
                 raise ValueError(f"the {self._space.name} space closes to {size} synergy "
-                                 f"coordinates; the plan gives {self._grasp.shape[0]}")
+                                 f"coordinates; the plan gives {self._grasp.size}")
         if self._space.name in ("synergy", "pca"):
             self._open_synergy = most_open_synergy(self._space, plan.open_grid)
 
@@ -120,7 +125,6 @@ class ScriptedRelocatePolicy:
             full = self._home + closure * (self._closed - self._home)
             full[:ARM_AND_WRIST] = control
             return space.from_control(np.clip(full, self._ranges[:, 0], self._ranges[:, 1]))
-        size = space.synergy_size
         if space.name == "synergy_closure":
             synergy = np.append(self._grasp, 2.0 * closure - 1.0)
         else:  # from the most open pose to the grasp

@@ -82,7 +82,7 @@ def candidate_plans(env, selection: GraspSelection = GraspSelection()) -> List[D
     if space.name == "joints":
         grid = [None]  # the scripted power grasp: nothing to choose
     else:
-        size = space.synergy_size - (space.name == "synergy_closure")
+        size = scripted_policy.grasp_synergy_size(space)
         grid = [tuple(p) for p in itertools.product(selection.levels, repeat=size)]
     object_name = env.task.prop.mjcf_model.model
     geometries = {"default": scripted_policy.RelocatePlan(),
