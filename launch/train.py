@@ -53,10 +53,7 @@ _DAGGER_EPISODES = flags.DEFINE_integer("dagger_episodes", 30, "Episodes per DAg
 _OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation time_fraction "
                                   "(off in the paper; clones of the timed scripted plan "
                                   "need it).")
-_TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), "Scripted plan "
-                              "of the demonstrations and DAgger labels: default, or "
-                              "selected (per run, by trial: the default or the grasp-aligned "
-                              "geometry and, in synergy spaces, the grasp synergy).")
+_TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
 
 
 def config_from_flags() -> config_lib.TrainConfig:

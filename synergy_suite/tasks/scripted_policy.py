@@ -53,6 +53,13 @@ class RelocatePlan:
     # then comes down without its half-closed fingers pushing the object away.
     # None: home throughout.
     approach_wrist: Optional[float] = None
+    # Feed the arm's bias forces (gravity, Coriolis; from physics) forward into its
+    # commands. Without it the hand hangs tilted (ARRx) and, carrying, the vertical
+    # slide trails its goal by about 0.1 m until the slow integral term catches up,
+    # so objects arrive late (too few steps at the target) or not at all.
+    gravity_compensation: bool = False
+    # m the palm aims below the grasp centre when it comes down (thin objects).
+    grasp_depth: float = 0.0
 
     def __post_init__(self):
         if not 0 < self.descend_at < self.close_at < self.carry_at:
@@ -147,6 +154,8 @@ class ScriptedRelocatePolicy:
         self._goal = None
         self._fixed, self._placing, self._carrying = None, scripted.PLACING_JOINTS, \
             adroit.ARM_JOINTS
+        self._arm_gain = np.array(physics.bind(hand.arm_actuators).gainprm[:, 0])
+        center = center - [0.0, 0.0, plan.grasp_depth]
         if not plan.align_yaw:
             self._grasp_point = center + np.array([0.0, -plan.set_back, 0.0])
             self._set_goal(scripted.solve_arm(physics, hand,
@@ -200,6 +209,9 @@ class ScriptedRelocatePolicy:
         wrist = self._home[6:ARM_AND_WRIST].copy()
         if plan.approach_wrist is not None:
             wrist[1] += (1.0 - closure) * (plan.approach_wrist - wrist[1])
-        control = np.concatenate([feed_forward + self._bias, wrist])
+        arm = feed_forward + self._bias
+        if plan.gravity_compensation:
+            arm = arm + np.array(physics.bind(hand.arm_joints).qfrc_bias) / self._arm_gain
+        control = np.concatenate([arm, wrist])
         self._step += 1
         return self._fingers_action(float(closure), control)

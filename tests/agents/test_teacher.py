@@ -152,3 +152,32 @@ def test_a_grasp_synergy_of_the_wrong_size_is_refused():
     with pytest.raises(ValueError, match="closes to 4 synergy coordinates; the plan gives 2"):
         scripted_policy.ScriptedRelocatePolicy(
             env, scripted_policy.RelocatePlan(grasp_synergy=(0.0, 0.0)))
+
+
+def test_the_compensated_teacher_tries_compensated_arms_at_every_depth(monkeypatch):
+    selection = teacher.SELECTIONS["compensated"]
+    assert selection.gravity_compensation and selection.grasp_depths == (0.0, 0.02)
+    assert selection.semifinalists > selection.finalists
+    tiny = teacher.GraspSelection(levels=(0.0,), gravity_compensation=True,
+                                  grasp_depths=(0.0, 0.02))
+    candidates = teacher.candidate_plans(_env("synergy"), tiny)
+    plans = {c["geometry"]: teacher.plan_from(c) for c in candidates}
+    assert sorted(plans) == sorted(f"{g}{d}" for g in (
+        "default", "grasp_aligned", "default_wrist_up", "grasp_aligned_wrist_up")
+        for d in ("", "_depth2cm"))
+    assert all(p.gravity_compensation for p in plans.values())
+    assert plans["grasp_aligned_wrist_up_depth2cm"].grasp_depth == 0.02
+    assert plans["grasp_aligned_wrist_up_depth2cm"].align_yaw
+    assert plans["default"].grasp_depth == 0.0
+    # The plain selection keeps its candidates: no compensation, no depth.
+    assert not any(teacher.plan_from(c).gravity_compensation or teacher.plan_from(
+        c).grasp_depth for c in teacher.candidate_plans(_env("synergy"), _TINY))
+    with pytest.raises(ValueError, match="grasp_depths"):
+        teacher.GraspSelection(grasp_depths=(-0.01,))
+    # make_plan runs the named teacher's own trials.
+    seen = []
+    monkeypatch.setattr(teacher, "select_plan", lambda env, seed, selection, progress: (
+        seen.append(selection) or dict(plan=candidates[0])))
+    assert teacher.make_plan(None, _env("synergy"), "compensated", seed=0) == (
+        teacher.plan_from(candidates[0]))
+    assert seen == [selection]

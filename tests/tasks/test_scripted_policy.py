@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from synergy_suite import evaluation, tasks
-from synergy_suite.tasks import scripted_policy
+from synergy_suite.tasks import adroit, scripted_policy
 
 
 def _evaluate(space, episodes, seed=0, name="relocate_apple"):
@@ -47,3 +47,35 @@ def test_most_open_synergy_is_more_open_than_the_centre(space):
 def test_plan_rejects_phases_out_of_order():
     with pytest.raises(ValueError, match="descend_at < close_at < carry_at"):
         scripted_policy.RelocatePlan(close_at=30, descend_at=45)
+
+
+def _hover_error(plan, steps=30, name="relocate_apple"):
+    """|goal - q| of the arm joints after hovering `steps` steps (before any contact)."""
+    env = tasks.load(name, seed=1, action_space="joints")
+    policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+    timestep = env.reset()
+    for _ in range(steps):
+        timestep = env.step(policy(timestep))
+    return np.abs(policy._goal - env.physics.bind(env.task.hand.arm_joints).qpos)
+
+
+def test_gravity_compensation_removes_the_arms_sag():
+    tilt = adroit.ARM_JOINTS.index("ARRx")
+    sagging = _hover_error(scripted_policy.RelocatePlan())
+    compensated = _hover_error(scripted_policy.RelocatePlan(gravity_compensation=True))
+    # Without it the hand hangs tilted about ARRx (measured: 0.07 rad below its goal
+    # at the end of the ramp); with it the tilt is gone and no joint is worse off.
+    assert sagging[tilt] > 0.03, sagging
+    assert compensated[tilt] < sagging[tilt] / 20, compensated
+    assert compensated.max() < 0.02, compensated
+
+
+def test_grasp_depth_lowers_only_the_grasp_point():
+    points = []
+    for depth in (0.0, 0.02):
+        env = tasks.load("relocate_banana", seed=2, action_space="joints")  # same episode
+        policy = scripted_policy.ScriptedRelocatePolicy(
+            env, scripted_policy.RelocatePlan(grasp_depth=depth))
+        policy(env.reset())
+        points.append(policy._grasp_point)
+    np.testing.assert_allclose(points[0] - points[1], [0.0, 0.0, 0.02], atol=1e-12)

@@ -76,7 +76,7 @@ class TrainConfig:
     # scripted plan is timed by its step counter: a clone of it needs the time.
     observe_time: bool = False
     # The scripted plan that labels demonstrations and DAgger rounds: `default`, or
-    # `selected` by trial per run (geometry and grasp synergy; agents/npg/teacher.py).
+    # one chosen by trial per run, `selected` or `compensated` (agents/npg/teacher.py).
     teacher: str = "default"
     npg: NPGConfig = NPGConfig()
 

@@ -14,6 +14,10 @@ no episode. The `selected` teacher picks by trial, per run, among
    most successful (then the highest mean return) teaches.
 Every episode is seeded from the run's seed, so the choice is deterministic;
 it is kept in the workdir (`teacher.json`) with the env steps it cost.
+The `compensated` teacher chooses the same way among plans whose arm feeds its
+gravity forward (no sag: the object arrives in time to count), each also
+aiming deeper for thin objects, with a semifinal round and more finalists and
+final episodes.
 """
 
 import dataclasses
@@ -28,7 +32,11 @@ from tqdm import tqdm
 from synergy_suite.agents.npg import acting
 from synergy_suite.fileio import atomic_write
 
-TEACHERS = ("default", "selected")
+TEACHERS = ("default", "selected", "compensated")
+HELP = ("Scripted plan of the demonstrations and DAgger labels: default; selected (per "
+        "run, by trial: the default or the grasp-aligned geometry and, in synergy spaces, "
+        "the grasp synergy); or compensated (selected among arms that feed their gravity "
+        "forward, also aiming 2 cm deeper).")
 FILE_NAME = "teacher.json"
 _SELECTION_SALT = 7_331  # selection episodes differ from demonstrations and training
 
@@ -44,14 +52,34 @@ class GraspSelection:
     screen_episodes: int = 2
     finalists: int = 5
     final_episodes: int = 12
+    # An optional round between screen and final: the `semifinalists` best run
+    # `semifinal_episodes` more, and the finalists are the best on all their
+    # episodes (two screen episodes cannot tell 30 % from 60 %). 0: no round.
+    semifinalists: int = 0
+    semifinal_episodes: int = 6
+    gravity_compensation: bool = False  # of every candidate's arm
+    grasp_depths: Tuple[float, ...] = (0.0,)  # m below the grasp centre; one geometry each
 
     def __post_init__(self):
         if (len(self.levels) < 1 or self.screen_episodes < 1 or self.finalists < 1
                 or self.final_episodes < 1):
             raise ValueError("grasp selection needs levels and at least one screen "
                              "episode, finalist and final episode")
+        if self.semifinalists < 0 or (self.semifinalists and self.semifinal_episodes < 1):
+            raise ValueError("semifinalists must be >= 0, and a semifinal needs episodes; "
+                             f"got {self.semifinalists} x {self.semifinal_episodes}")
         if not all(-1.0 <= v <= 1.0 for v in self.levels):
             raise ValueError(f"levels must lie in [-1, 1], got {self.levels}")
+        if len(self.grasp_depths) < 1 or not all(0.0 <= d < 0.1 for d in self.grasp_depths):
+            raise ValueError(f"grasp_depths must lie in [0, 0.1) m, got {self.grasp_depths}")
+
+
+# The trials each teacher runs (`default` runs none).
+SELECTIONS = {
+    "selected": GraspSelection(),
+    "compensated": GraspSelection(gravity_compensation=True, grasp_depths=(0.0, 0.02),
+                                  semifinalists=32, finalists=8, final_episodes=24),
+}
 
 
 def check_name(name: str) -> str:
@@ -85,12 +113,18 @@ def candidate_plans(env, selection: GraspSelection = GraspSelection()) -> List[D
         size = scripted_policy.grasp_synergy_size(space)
         grid = [tuple(p) for p in itertools.product(selection.levels, repeat=size)]
     object_name = env.task.prop.mjcf_model.model
-    geometries = {"default": scripted_policy.RelocatePlan(),
-                  "grasp_aligned": scripted_policy.RelocatePlan.grasp_aligned(object_name)}
+    arm = dict(gravity_compensation=True) if selection.gravity_compensation else {}
+    geometries = {"default": scripted_policy.RelocatePlan(**arm),
+                  "grasp_aligned": scripted_policy.RelocatePlan.grasp_aligned(object_name,
+                                                                              **arm)}
     if space.name in ("synergy", "pca"):  # no open hand: also approach with the wrist up
         geometries.update({f"{g}_wrist_up": dataclasses.replace(
             plan, approach_wrist=selection.approach_wrist)
             for g, plan in list(geometries.items())})
+    if selection.grasp_depths != (0.0,):
+        geometries = {f"{g}_depth{depth * 100:g}cm" if depth else g:
+                      dataclasses.replace(plan, grasp_depth=depth)
+                      for g, plan in geometries.items() for depth in selection.grasp_depths}
     return [dict(dataclasses.asdict(plan), grasp_synergy=synergy, geometry=g)
             for g, plan in geometries.items() for synergy in grid]
 
@@ -116,6 +150,18 @@ def select_plan(env, seed: int, selection: GraspSelection = GraspSelection(),
                                        disable=not progress)):
         screened.append((*_score(env, plan_from(candidate), screen_seeds), i))
     screened.sort(key=lambda t: (-t[0], -t[1], t[2]))  # ties: the candidate order
+    semifinal = {}
+    if selection.semifinalists:  # more episodes for the best screened, ranked on all
+        semifinal_seeds = acting.episode_seeds(seed + _SELECTION_SALT, 2,
+                                               selection.semifinal_episodes)
+        pooled = []
+        for successes, mean_return, i in screened[:selection.semifinalists]:
+            semifinal[i] = _score(env, plan_from(candidates[i]), semifinal_seeds)
+            total = (mean_return * selection.screen_episodes
+                     + semifinal[i][1] * selection.semifinal_episodes)
+            pooled.append((successes + semifinal[i][0], total / (
+                selection.screen_episodes + selection.semifinal_episodes), i))
+        screened = sorted(pooled, key=lambda t: (-t[0], -t[1], t[2]))
     finals = []
     for successes, mean_return, i in screened[:selection.finalists]:
         final = _score(env, plan_from(candidates[i]), final_seeds)
@@ -124,6 +170,7 @@ def select_plan(env, seed: int, selection: GraspSelection = GraspSelection(),
                            final_return=final[1]))
     best = max(finals, key=lambda f: (f["final_successes"], f["final_return"]))
     episodes = (len(candidates) * selection.screen_episodes
+                + len(semifinal) * selection.semifinal_episodes
                 + len(finals) * selection.final_episodes)
     return dict(plan=best["plan"], finalists=finals, episodes=episodes,
                 env_steps=episodes * env.task.config.time_limit,
@@ -131,9 +178,10 @@ def select_plan(env, seed: int, selection: GraspSelection = GraspSelection(),
 
 
 def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool = True,
-              selection: GraspSelection = GraspSelection()):
-    """The run's scripted plan: `default`, or the `selected` one, chosen by trial
-    (read back from `workdir` where an earlier start chose it)."""
+              selection: Optional[GraspSelection] = None):
+    """The run's scripted plan: `default`, or one chosen by trial (`selection`,
+    default: the teacher's own, SELECTIONS), read back from `workdir` where an
+    earlier start chose it."""
     from synergy_suite.tasks import scripted_policy  # physics side only
     check_name(name)
     if name == "default":
@@ -146,7 +194,8 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
             raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it to "
                                "choose the plan again") from e
-    chosen = select_plan(env, seed, selection, progress=progress)
+    chosen = select_plan(env, seed, SELECTIONS[name] if selection is None else selection,
+                         progress=progress)
     if path is not None:
         os.makedirs(workdir, exist_ok=True)
         atomic_write(path, json.dumps(chosen, indent=1).encode())
