@@ -181,3 +181,22 @@ def test_the_compensated_teacher_tries_compensated_arms_at_every_depth(monkeypat
     assert teacher.make_plan(None, _env("synergy"), "compensated", seed=0) == (
         teacher.plan_from(candidates[0]))
     assert seen == [selection]
+
+
+def test_a_semifinal_ranks_the_finalists_on_all_their_episodes():
+    env = _env("synergy_closure")
+    selection = teacher.GraspSelection(levels=(0.0, 1.0), screen_episodes=1, finalists=2,
+                                       final_episodes=1, semifinalists=3,
+                                       semifinal_episodes=2)
+    first = teacher.select_plan(env, seed=3, selection=selection, progress=False)
+    assert first == teacher.select_plan(env, seed=3, selection=selection, progress=False)
+    candidates = teacher.candidate_plans(env, selection)
+    assert first["episodes"] == len(candidates) * 1 + 3 * 2 + 2 * 1
+    assert first["env_steps"] == first["episodes"] * 30
+    # The finalists' counts pool the screen and semifinal episodes (up to 1 + 2).
+    assert len(first["finalists"]) == 2
+    assert all(0 <= f["screen_successes"] <= 3 for f in first["finalists"])
+    with pytest.raises(ValueError, match="semifinalists must be >= 0"):
+        teacher.GraspSelection(semifinalists=-1)
+    with pytest.raises(ValueError, match="a semifinal needs episodes"):
+        teacher.GraspSelection(semifinalists=4, semifinal_episodes=0)

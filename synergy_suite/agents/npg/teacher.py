@@ -162,7 +162,7 @@ def select_plan(env, seed: int, selection: GraspSelection = GraspSelection(),
             pooled.append((successes + semifinal[i][0], total / (
                 selection.screen_episodes + selection.semifinal_episodes), i))
         screened = sorted(pooled, key=lambda t: (-t[0], -t[1], t[2]))
-    finals = []
+    finals = []  # screen_successes / _return: over the semifinal's episodes too, if any
     for successes, mean_return, i in screened[:selection.finalists]:
         final = _score(env, plan_from(candidates[i]), final_seeds)
         finals.append(dict(plan=candidates[i], screen_successes=successes,
