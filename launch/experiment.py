@@ -80,7 +80,8 @@ def main(argv):
     table = experiment.table2(config, results)
     fileio.atomic_write(os.path.join(_OUT.value, "table2.md"), table.encode())
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(results[0]))
+    # Every key of every result: older results lack `iterations`.
+    writer = csv.DictWriter(buffer, fieldnames=list(dict.fromkeys(k for r in results for k in r)))
     writer.writeheader()
     writer.writerows(results)
     fileio.atomic_write(os.path.join(_OUT.value, "results.csv"), buffer.getvalue().encode())

@@ -2,7 +2,8 @@
 
 One NPG run per (object, action space, seed), each in its own workdir, so the
 training loop's checkpoints make every run resumable and a finished run (its
-`result.json`) is never repeated. The final evaluation is the training loop's
+`result.json`) is never repeated; one finished with fewer iterations than now asked
+for continues from its last checkpoint. The final evaluation is the training loop's
 last one: the deterministic (mean) policy on `eval_episodes` seeded episodes.
 """
 
@@ -91,7 +92,17 @@ def run_one(config: ExperimentConfig, object_name, action_space, seed,
     path = result_path(run_dir)
     if os.path.exists(path):
         with open(path) as f:
-            return json.load(f)
+            result = json.load(f)
+        # Results written before `iterations` was recorded: one progress row per iteration.
+        done = int(result.get("iterations", len(load_history(run_dir))))
+        if done == config.iterations:
+            return result
+        if done > config.iterations:
+            raise ValueError(f"{run_dir} finished {done} iterations, more than the "
+                             f"{config.iterations} asked for: use --iterations={done} or "
+                             "another --workdir")
+        # Finished with fewer iterations: continue it from its last checkpoint. The old
+        # result stays until the new one replaces it, so an interruption loses nothing.
     start = time.time()
     loop = training.TrainingLoop(config.run_config(object_name, action_space, seed), run_dir,
                                  progress=progress)
@@ -103,7 +114,7 @@ def run_one(config: ExperimentConfig, object_name, action_space, seed,
         return {}
     last = history[-1]
     result = dict(object=object_name, action_space=action_space, seed=seed,
-                  success_rate=last["eval_success_rate"], eval_return=last["eval_return"],
+                  iterations=loop.iteration, success_rate=last["eval_success_rate"], eval_return=last["eval_return"],
                   env_steps=int(last["env_steps"]), wall_seconds_last_session=time.time() - start,
                   sampling_seconds=float(sum(r["time_sampling"] for r in history)))
     fileio.atomic_write(path, json.dumps(result, indent=1).encode())

@@ -1,7 +1,10 @@
 """The synergy-vs-standard experiment runner: resumes, never repeats a finished run."""
 
 import dataclasses
+import json
 import os
+
+import pytest
 
 from synergy_suite.agents import experiment
 
@@ -40,6 +43,31 @@ def test_finished_runs_are_not_repeated_and_the_table_is_written(tmp_path):
                            f"{100 * results[0]['success_rate']:.0f} |")
     experiment.figure5(config, str(tmp_path / "figure5.png"))
     assert (tmp_path / "figure5.png").stat().st_size > 10_000
+
+
+def test_a_finished_run_continues_when_more_iterations_are_asked_for(tmp_path):
+    fresh = dataclasses.replace(CONFIG, workdir=str(tmp_path / "fresh"))
+    short = dataclasses.replace(CONFIG, workdir=str(tmp_path / "grown"), iterations=1)
+    expected = experiment.run_one(fresh, "apple", "joints", 0, progress=False)
+    first = experiment.run_one(short, "apple", "joints", 0, progress=False)
+    assert first["iterations"] == 1 and first["env_steps"] == 2 * 10
+    grown = dataclasses.replace(short, iterations=2)
+    continued = experiment.run_one(grown, "apple", "joints", 0, progress=False)
+    assert continued["iterations"] == 2
+    for key in ("success_rate", "eval_return", "env_steps"):
+        assert continued[key] == expected[key]
+    run_dir = grown.run_dir("apple", "joints", 0)
+    assert len(experiment.load_history(run_dir)) == 2
+    # A result from more iterations than asked is refused, not reported as fewer.
+    with pytest.raises(ValueError, match="finished 2 iterations, more than the 1"):
+        experiment.run_one(short, "apple", "joints", 0, progress=False)
+    # Results written before `iterations` was recorded count their progress rows.
+    path = experiment.result_path(run_dir)
+    with open(path) as f:
+        legacy = {k: v for k, v in json.load(f).items() if k != "iterations"}
+    with open(path, "w") as f:
+        json.dump(legacy, f)
+    assert experiment.run_one(grown, "apple", "joints", 0, progress=False) == legacy
 
 
 def test_frame_strip_rebuilds_each_run_s_observations(tmp_path):
