@@ -186,8 +186,8 @@ def teacher_table(config: ExperimentConfig) -> str:
         return "—" if value is None else f"{100 * value:.0f}"
 
     lines = ["| object | action space | seed | teacher plan | grasp synergy | trial steps "
-             "| demonstrations % | last DAgger round % | final policy % |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| demonstrations % | last DAgger round % | clone % | final policy % |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, space, seed in config.runs():
         run_dir = config.run_dir(name, space, seed)
         chosen = _read_json(os.path.join(run_dir, "teacher.json"))
@@ -202,6 +202,7 @@ def teacher_table(config: ExperimentConfig) -> str:
             "—" if synergy is None else "(" + ", ".join(f"{v:g}" for v in synergy) + ")",
             f"{chosen['env_steps']:,}" if chosen else "0",
             percent(demos.get("demo_success_rate")), percent(rounds[-1]),
+            percent(demos.get("clone_eval_success_rate")),
             percent(result.get("success_rate"))]) + " |")
     return "\n".join(lines) + "\n"
 

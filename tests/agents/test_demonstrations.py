@@ -157,6 +157,13 @@ def test_dagger_rounds_refit_the_clone_and_checkpoint_it(tmp_path):
     summary = json.loads((tmp_path / "demonstrations.json").read_text())
     assert len(summary["dagger_clone_success_rates"]) == 2
     assert summary["dagger_steps"] == (2 + 2 * 1) * 30
+    # The clone NPG starts from (the checkpointed policy) is evaluated as the final one.
+    clone = training.load_checkpoint(str(tmp_path / training.CHECKPOINT_NAME))["policy"]
+    factory = builder.make_env_factory(config)
+    success, episode_return = training.evaluate_snapshot(executors.LocalExecutor(factory),
+                                                         clone, config, 0)
+    assert summary["clone_eval_success_rate"] == success
+    assert summary["clone_eval_return"] == pytest.approx(episode_return, rel=1e-9)
     obs_dim, _ = builder.environment_shapes(builder.make_env_factory(config)())
     assert obs_dim == builder.environment_shapes(_apple())[0] + 1  # time_fraction
     loop.run()

@@ -147,6 +147,12 @@ class TrainingLoop:
         if config.dagger_rounds:
             summary.update(dagger_clone_success_rates=clone_success,
                            dagger_steps=len(data.observations), dagger_final_fit=fit)
+        # The clone NPG starts from, evaluated as the final policy will be (iteration 0's
+        # seeds): what imitation alone achieves, so the NPG phase's share is visible.
+        summary["clone_eval_success_rate"], summary["clone_eval_return"] = evaluate_snapshot(
+            self._executor, self._learner.get_variables(["policy"])[0], config, 0)
+        logging.info("the clone NPG starts from: %.0f %% success on %d evaluation episodes",
+                     100 * summary["clone_eval_success_rate"], config.eval_episodes)
         atomic_write(os.path.join(self._workdir, "demonstrations.json"),
                      json.dumps(summary, indent=1).encode())
         self.checkpoint()
