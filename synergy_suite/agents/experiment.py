@@ -208,11 +208,12 @@ def teacher_table(config: ExperimentConfig) -> str:
 
 
 def figure5(config: ExperimentConfig, path: str):
-    """Per action space: mean +- std over objects and seeds of return and success vs steps."""
+    """Per action space: mean +- std over objects and seeds of the sampled return and
+    success, and of the deterministic evaluation's success, against env steps."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    figure, (ax_return, ax_success) = plt.subplots(1, 2, figsize=(11, 4))
+    figure, (ax_return, ax_success, ax_eval) = plt.subplots(1, 3, figsize=(16, 4))
     for k, space in enumerate(config.action_spaces):
         curves = []
         for name in config.objects:
@@ -230,12 +231,25 @@ def figure5(config: ExperimentConfig, path: str):
             mean, std = values.mean(axis=0), values.std(axis=0)
             axis.plot(steps, mean, color=f"C{k}", label=f"{space} ({len(curves)} runs)")
             axis.fill_between(steps, mean - std, mean + std, color=f"C{k}", alpha=0.2)
+        # The deterministic policy, as Table 2 scores it, at each evaluation.
+        evaluated = [[(r["env_steps"], r["eval_success_rate"]) for r in c[:length]
+                      if np.isfinite(r["eval_success_rate"])] for c in curves]
+        points = min(len(e) for e in evaluated)
+        if points:
+            values = 100 * np.array([[v for _, v in e[:points]] for e in evaluated])
+            mean, std = values.mean(axis=0), values.std(axis=0)
+            at = np.array([step for step, _ in evaluated[0][:points]]) / 1e6
+            ax_eval.errorbar(at, mean, yerr=std, color=f"C{k}", marker="o", capsize=3,
+                             label=f"{space} ({len(curves)} runs)")
     ax_return.set(xlabel="environment steps (millions)", ylabel="episode return (sampled)")
     ax_success.set(xlabel="environment steps (millions)", ylabel="success rate % (sampled)",
                    ylim=(-2, 102))
-    for axis in (ax_return, ax_success):
+    ax_eval.set(xlabel="environment steps (millions)",
+                ylabel="success rate % (deterministic evaluation)", ylim=(-2, 102))
+    for axis in (ax_return, ax_success, ax_eval):
         axis.grid(alpha=0.3)
-        axis.legend()
+        if axis.get_legend_handles_labels()[0]:
+            axis.legend()
     figure.suptitle(f"Figure 5 analogue: mean ± std over objects and seeds "
                     f"({config.steps_per_run:,} steps per policy)")
     figure.tight_layout()
