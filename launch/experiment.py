@@ -81,7 +81,8 @@ def main(argv):
     fileio.atomic_write(os.path.join(_OUT.value, "table2.md"), table.encode())
     buffer = io.StringIO()
     # Every key of every result: older results lack `iterations`.
-    writer = csv.DictWriter(buffer, fieldnames=list(dict.fromkeys(k for r in results for k in r)))
+    fields = list(dict.fromkeys(key for result in results for key in result))
+    writer = csv.DictWriter(buffer, fieldnames=fields)
     writer.writeheader()
     writer.writerows(results)
     fileio.atomic_write(os.path.join(_OUT.value, "results.csv"), buffer.getvalue().encode())

@@ -114,7 +114,8 @@ def run_one(config: ExperimentConfig, object_name, action_space, seed,
         return {}
     last = history[-1]
     result = dict(object=object_name, action_space=action_space, seed=seed,
-                  iterations=loop.iteration, success_rate=last["eval_success_rate"], eval_return=last["eval_return"],
+                  iterations=loop.iteration, success_rate=last["eval_success_rate"],
+                  eval_return=last["eval_return"],
                   env_steps=int(last["env_steps"]), wall_seconds_last_session=time.time() - start,
                   sampling_seconds=float(sum(r["time_sampling"] for r in history)))
     fileio.atomic_write(path, json.dumps(result, indent=1).encode())
