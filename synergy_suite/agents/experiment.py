@@ -94,7 +94,8 @@ def run_one(config: ExperimentConfig, object_name, action_space, seed,
         with open(path) as f:
             result = json.load(f)
         # Results written before `iterations` was recorded: one progress row per iteration.
-        done = int(result.get("iterations", len(load_history(run_dir))))
+        done = int(result["iterations"]) if "iterations" in result else len(
+            load_history(run_dir))
         if done == config.iterations:
             return result
         if done > config.iterations:
