@@ -139,8 +139,10 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
                 + (f", {config.dagger_rounds} DAgger rounds" if config.dagger_rounds else "")
                 + f" + DAPG's augmented gradient, initial log-std {config.init_log_std}"
                 + (", time observed" if config.observe_time else "")
-                + (f", teacher {config.teacher} (grasp trials in each run's "
-                   "teacher.json, on top)" if config.teacher != "default" else "")
+                + (f", teacher {config.teacher} (grasp trials in each run's teacher.json"
+                   + (", lookahead simulations in its demonstrations.json"
+                      if config.teacher == "lookahead" else "") + ", on top)"
+                   if config.teacher != "default" else "")
                 + f"; {config.imitation_steps_per_run:,} env steps of demonstrations and "
                 "DAgger on top of the budget)"
                 if config.demo_episodes else "; from scratch")
@@ -188,8 +190,8 @@ def teacher_table(config: ExperimentConfig) -> str:
         return "—" if value is None else f"{100 * value:.0f}"
 
     lines = ["| object | action space | seed | teacher plan | grasp synergy | trial steps "
-             "| demonstrations % | last DAgger round % | clone % | final policy % |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| lookahead steps | demonstrations % | last DAgger round % | clone % "
+             "| final policy % |", "|---" * 11 + "|"]
     for name, space, seed in config.runs():
         run_dir = config.run_dir(name, space, seed)
         chosen = _read_json(os.path.join(run_dir, "teacher.json"))
@@ -198,11 +200,14 @@ def teacher_table(config: ExperimentConfig) -> str:
         plan = chosen.get("plan", {})
         synergy = plan.get("grasp_synergy")
         rounds = demos.get("dagger_clone_success_rates") or [None]
+        geometry = plan.get("geometry", config.teacher if config.demo_episodes else "—")
+        if config.teacher == "lookahead" and chosen:
+            geometry = f"per episode among {len(chosen['finalists'])}; best: {geometry}"
         lines.append(" | ".join([
-            f"| {name}", space, str(seed),
-            plan.get("geometry", config.teacher if config.demo_episodes else "—"),
+            f"| {name}", space, str(seed), geometry,
             "—" if synergy is None else "(" + ", ".join(f"{v:g}" for v in synergy) + ")",
             f"{chosen['env_steps']:,}" if chosen else "0",
+            f"{demos.get('teacher_simulated_steps', 0):,}",
             percent(demos.get("demo_success_rate")), percent(rounds[-1]),
             percent(demos.get("clone_eval_success_rate")),
             percent(result.get("success_rate"))]) + " |")

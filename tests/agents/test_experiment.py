@@ -39,7 +39,7 @@ def test_finished_runs_are_not_repeated_and_the_table_is_written(tmp_path):
     assert f"{100 * results[0]['success_rate']:.1f} ± 0.0 (n=1)" in table
     teachers = experiment.teacher_table(config).splitlines()
     assert len(teachers) == 2 + len(config.runs())  # from scratch: no teacher
-    assert teachers[2] == (f"| apple | synergy | 0 | — | — | 0 | — | — | — | "
+    assert teachers[2] == (f"| apple | synergy | 0 | — | — | 0 | 0 | — | — | — | "
                            f"{100 * results[0]['success_rate']:.0f} |")
     experiment.figure5(config, str(tmp_path / "figure5.png"))
     assert (tmp_path / "figure5.png").stat().st_size > 10_000
@@ -99,5 +99,15 @@ def test_the_teacher_table_reads_each_run_s_teacher_and_imitation_files(tmp_path
             json.dump(content, f)
     rows = experiment.teacher_table(config).splitlines()
     assert rows[2] == ("| apple | synergy | 0 | grasp_aligned_wrist_up | (0, -1, 1, 0) "
-                       "| 141,600 | 46 | 63 | 42 | 50 |")
-    assert rows[3] == "| apple | joints | 0 | selected | — | 0 | — | — | — | — |"  # not run yet
+                       "| 141,600 | 0 | 46 | 63 | 42 | 50 |")
+    assert rows[3] == "| apple | joints | 0 | selected | — | 0 | 0 | — | — | — | — |"  # not run
+    # A lookahead teacher: its finalists, and the steps its simulations cost.
+    config = dataclasses.replace(config, teacher="lookahead")
+    files["teacher.json"]["finalists"] = [{}, {}, {}]
+    files["demonstrations.json"]["teacher_simulated_steps"] = 123_400
+    for name, content in files.items():
+        with open(os.path.join(run_dir, name), "w") as f:
+            json.dump(content, f)
+    assert experiment.teacher_table(config).splitlines()[2] == (
+        "| apple | synergy | 0 | per episode among 3; best: grasp_aligned_wrist_up "
+        "| (0, -1, 1, 0) | 141,600 | 123,400 | 46 | 63 | 42 | 50 |")

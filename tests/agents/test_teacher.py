@@ -1,5 +1,6 @@
 """The selected teacher: candidates, a deterministic choice by trial, teacher.json."""
 
+import dataclasses
 import itertools
 import json
 
@@ -200,3 +201,51 @@ def test_a_semifinal_ranks_the_finalists_on_all_their_episodes():
         teacher.GraspSelection(semifinalists=-1)
     with pytest.raises(ValueError, match="a semifinal needs episodes"):
         teacher.GraspSelection(semifinalists=4, semifinal_episodes=0)
+
+
+def test_the_lookahead_teacher_ranks_the_finalists_and_its_run_counts_simulations(tmp_path):
+    from synergy_suite.agents import executors
+    from synergy_suite.agents.npg import training
+    from synergy_suite.tasks import scripted_lookahead
+    assert teacher.SELECTIONS["lookahead"] == teacher.SELECTIONS["compensated"]
+    config = TrainConfig(task="relocate_banana", action_space="joints", seed=2,
+                         iterations=1, episodes_per_iteration=2, time_limit=30,
+                         executor="local", eval_every=1, eval_episodes=1, demo_episodes=2,
+                         dagger_rounds=1, dagger_episodes=2, teacher="lookahead")
+    factory = builder.make_env_factory(config)
+    default, aligned = teacher.candidate_plans(factory(), _TINY)
+    finalists = [dict(plan=default, final_successes=1, final_return=5.0),
+                 dict(plan=aligned, final_successes=2, final_return=1.0)]
+    (tmp_path / teacher.FILE_NAME).write_text(json.dumps(
+        {"plan": aligned, "finalists": finalists}))
+    sequence = teacher.make_plan(str(tmp_path), factory(), "lookahead", seed=2)
+    assert sequence == scripted_lookahead.PlanSequence(
+        (teacher.plan_from(aligned), teacher.plan_from(default)))  # best first
+    loop = training.TrainingLoop(config, str(tmp_path), factory,
+                                 executors.LocalExecutor(factory), progress=False)
+    loop.close()
+    obs_dim, action_dim = builder.environment_shapes(factory())
+    demos = demonstrations.load(str(tmp_path / demonstrations.FILE_NAME), obs_dim,
+                                action_dim)
+    # 30 steps cannot relocate anything: every episode simulates both plans.
+    np.testing.assert_array_equal(demos.simulated_steps, [2 * 30, 2 * 30])
+    expected = demonstrations.collect(factory(), 2, seed=2, progress=False, plan=sequence,
+                                      simulator=factory())
+    np.testing.assert_array_equal(demos.actions, expected.actions)
+    summary = json.loads((tmp_path / "demonstrations.json").read_text())
+    assert summary["teacher_simulated_steps"] == (2 + 2) * 2 * 30  # demos + one round
+
+
+def test_demonstrations_saved_before_the_lookahead_load_with_no_simulations(tmp_path):
+    env = _env("joints")
+    demos = demonstrations.collect(env, 1, seed=0, progress=False)
+    path = str(tmp_path / "old.npz")
+    np.savez(path, **{k: v for k, v in dataclasses.asdict(demos).items()
+                      if k != "simulated_steps"})
+    obs_dim, action_dim = demos.observations.shape[1], demos.actions.shape[1]
+    loaded = demonstrations.load(path, obs_dim, action_dim)
+    np.testing.assert_array_equal(loaded.simulated_steps, [0])
+    np.testing.assert_array_equal(loaded.actions, demos.actions)
+    np.savez(path, observations=demos.observations, actions=demos.actions)
+    with pytest.raises(demonstrations.DemonstrationError, match="not a readable"):
+        demonstrations.load(path, obs_dim, action_dim)

@@ -33,6 +33,14 @@ class Demonstrations:
     actions: np.ndarray  # (steps, action_dim), inside the action spec
     episode_successes: np.ndarray  # (episodes,) bool
     episode_returns: np.ndarray  # (episodes,)
+    # (episodes,) env steps a lookahead teacher simulated to choose each episode's plan
+    # (files from before the lookahead teacher lack it: zeros).
+    simulated_steps: np.ndarray = None
+
+    def __post_init__(self):
+        if self.simulated_steps is None:
+            object.__setattr__(self, "simulated_steps",
+                               np.zeros(len(self.episode_successes), np.int64))
 
     @property
     def episodes(self) -> int:
@@ -44,26 +52,27 @@ class Demonstrations:
 
 
 def collect(env, episodes: int, seed: int, progress: bool = True, snapshot=None,
-            round_index: int = 0, noisy: bool = False, plan=None) -> Demonstrations:
+            round_index: int = 0, noisy: bool = False, plan=None,
+            simulator=None) -> Demonstrations:
     """`episodes` scripted episodes on `env` (a relocate task), seeded from `seed`.
 
     With a policy `snapshot`, that policy acts (its mean, or with `noisy` a sample
     at its own log-std, as NPG will explore) and the scripted policy only labels
     each visited state with the action it would take (a DAgger round; the noise
     makes it DART-like). `round_index` gives each round its own episodes. `plan`
-    is the scripted policy's RelocatePlan (default: its defaults).
+    is the scripted policy's RelocatePlan (default: its defaults), or a
+    PlanSequence chosen from per episode by simulating in `simulator`.
     """
-    from synergy_suite.tasks import relocate, scripted_policy  # physics side only
+    from synergy_suite.tasks import relocate, scripted_lookahead  # physics side only
     if not isinstance(getattr(env, "task", None), relocate.Relocate):
         raise TypeError("demonstrations need a relocate task (the scripted policy reads "
                         f"its object and target); got {type(getattr(env, 'task', env))}")
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     spec = env.action_spec()
-    expert = scripted_policy.ScriptedRelocatePolicy(
-        env, scripted_policy.RelocatePlan() if plan is None else plan)
+    expert = scripted_lookahead.make_expert(env, plan, simulator)
     learner = None if snapshot is None else acting.NumpyPolicy(snapshot)
-    observations, actions, successes, returns = [], [], [], []
+    observations, actions, successes, returns, simulated = [], [], [], [], []
     seeds = acting.episode_seeds(seed + _DEMO_SALT, round_index, episodes)
     desc = "demonstrations" if learner is None else f"DAgger round {round_index}"
     for episode_seed in tqdm(seeds, desc=desc, unit="ep", disable=not progress):
@@ -85,8 +94,11 @@ def collect(env, episodes: int, seed: int, progress: bool = True, snapshot=None,
             total += timestep.reward
         successes.append(env.task.episode_success)
         returns.append(total)
+        prediction = getattr(expert, "prediction", None)
+        simulated.append(0 if prediction is None else prediction.simulated_steps)
     return Demonstrations(np.array(observations), np.array(actions),
-                          np.array(successes, bool), np.array(returns))
+                          np.array(successes, bool), np.array(returns),
+                          np.array(simulated, np.int64))
 
 
 def concatenate(parts: Sequence[Demonstrations]) -> Demonstrations:
@@ -105,7 +117,8 @@ def load(path: str, obs_dim: int, action_dim: int) -> Demonstrations:
     try:
         with np.load(path, allow_pickle=False) as data:
             demos = Demonstrations(**{f.name: np.array(data[f.name])
-                                      for f in dataclasses.fields(Demonstrations)})
+                                      for f in dataclasses.fields(Demonstrations)
+                                      if f.name in data.files or f.default is not None})
     except FileNotFoundError:
         raise
     except Exception as e:
@@ -123,7 +136,8 @@ def load(path: str, obs_dim: int, action_dim: int) -> Demonstrations:
 
 
 def load_or_collect(workdir: str, env, episodes: int, seed: int, obs_dim: int,
-                    action_dim: int, progress: bool = True, plan=None) -> Demonstrations:
+                    action_dim: int, progress: bool = True, plan=None,
+                    simulator=None) -> Demonstrations:
     """The run's demonstrations: read back from `workdir`, or collected and saved there."""
     path = os.path.join(workdir, FILE_NAME)
     if os.path.exists(path):
@@ -132,7 +146,7 @@ def load_or_collect(workdir: str, env, episodes: int, seed: int, obs_dim: int,
             raise DemonstrationError(f"{path} holds {demos.episodes} episodes, the run "
                                      f"asks for {episodes}; use another --workdir")
         return demos
-    demos = collect(env, episodes, seed, progress, plan=plan)
+    demos = collect(env, episodes, seed, progress, plan=plan, simulator=simulator)
     os.makedirs(workdir, exist_ok=True)
     save(path, demos)
     return demos

@@ -18,6 +18,9 @@ The `compensated` teacher chooses the same way among plans whose arm feeds its
 gravity forward (no sag: the object arrives in time to count), each also
 aiming deeper for thin objects, with a semifinal round and more finalists and
 final episodes.
+The `lookahead` teacher runs the compensated trials and keeps all finalists: per
+episode it simulates them in rank order from the episode's initial state and
+follows the first that succeeds (tasks/scripted_lookahead.py).
 """
 
 import dataclasses
@@ -32,11 +35,12 @@ from tqdm import tqdm
 from synergy_suite.agents.npg import acting
 from synergy_suite.fileio import atomic_write
 
-TEACHERS = ("default", "selected", "compensated")
+TEACHERS = ("default", "selected", "compensated", "lookahead")
 HELP = ("Scripted plan of the demonstrations and DAgger labels: default; selected (per "
         "run, by trial: the default or the grasp-aligned geometry and, in synergy spaces, "
         "the grasp synergy); or compensated (selected among arms that feed their gravity "
-        "forward, also aiming 2 cm deeper).")
+        "forward, also aiming 2 cm deeper); or lookahead (the compensated finalists, "
+        "one per episode: the first whose simulation from the episode's start succeeds).")
 FILE_NAME = "teacher.json"
 _SELECTION_SALT = 7_331  # selection episodes differ from demonstrations and training
 
@@ -80,6 +84,7 @@ SELECTIONS = {
     "compensated": GraspSelection(gravity_compensation=True, grasp_depths=(0.0, 0.02),
                                   semifinalists=32, finalists=8, final_episodes=24),
 }
+SELECTIONS["lookahead"] = SELECTIONS["compensated"]  # the same trials, every finalist kept
 
 
 def check_name(name: str) -> str:
@@ -177,11 +182,25 @@ def select_plan(env, seed: int, selection: GraspSelection = GraspSelection(),
                 selection=dataclasses.asdict(selection))
 
 
+def ranked_finalists(chosen: Dict) -> List[Dict]:
+    """The finalists of a selection, best first (final successes, then return)."""
+    return [f["plan"] for f in sorted(chosen["finalists"], key=lambda f: (
+        -f["final_successes"], -f["final_return"]))]
+
+
+def _plan_of(name: str, chosen: Dict):
+    if name == "lookahead":
+        from synergy_suite.tasks import scripted_lookahead
+        return scripted_lookahead.PlanSequence(
+            tuple(plan_from(c) for c in ranked_finalists(chosen)))
+    return plan_from(chosen["plan"])
+
+
 def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool = True,
               selection: Optional[GraspSelection] = None):
     """The run's scripted plan: `default`, or one chosen by trial (`selection`,
     default: the teacher's own, SELECTIONS), read back from `workdir` where an
-    earlier start chose it."""
+    earlier start chose it; for `lookahead`, the PlanSequence of all finalists."""
     from synergy_suite.tasks import scripted_policy  # physics side only
     check_name(name)
     if name == "default":
@@ -190,7 +209,7 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
     if path is not None and os.path.exists(path):
         try:
             with open(path) as f:
-                return plan_from(json.load(f)["plan"])
+                return _plan_of(name, json.load(f))
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
             raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it to "
                                "choose the plan again") from e
@@ -199,4 +218,4 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
     if path is not None:
         os.makedirs(workdir, exist_ok=True)
         atomic_write(path, json.dumps(chosen, indent=1).encode())
-    return plan_from(chosen["plan"])
+    return _plan_of(name, chosen)

@@ -116,9 +116,11 @@ class TrainingLoop:
         try:
             plan = teacher.make_plan(self._workdir, env, config.teacher, config.seed,
                                      progress=self._progress)
+            # A lookahead teacher simulates its candidates in an environment of its own.
+            simulator = self._env_factory() if config.teacher == "lookahead" else None
             demos = demonstrations.load_or_collect(
                 self._workdir, env, config.demo_episodes, config.seed, self._obs_dim,
-                self._action_dim, progress=self._progress, plan=plan)
+                self._action_dim, progress=self._progress, plan=plan, simulator=simulator)
         except (demonstrations.DemonstrationError, teacher.TeacherError) as e:
             raise CheckpointError(str(e)) from e
         self._learner.set_demonstrations(demos.observations, demos.actions)
@@ -128,6 +130,7 @@ class TrainingLoop:
         summary = dict(episodes=demos.episodes, steps=len(demos.observations),
                        demo_success_rate=demos.success_rate,
                        demo_mean_return=float(np.mean(demos.episode_returns)), **fit)
+        simulated = int(np.sum(demos.simulated_steps))
         logging.info("behaviour cloning on %d demonstrations (%.0f %% successful): %s",
                      demos.episodes, 100 * demos.success_rate, fit)
         # DAgger: the clone acts, the scripted policy labels. A crash here redoes the
@@ -137,13 +140,16 @@ class TrainingLoop:
             visited = demonstrations.collect(
                 env, config.dagger_episodes, config.seed, progress=self._progress,
                 snapshot=self._learner.get_variables(["policy"])[0], round_index=round_index,
-                noisy=config.dagger_noise, plan=plan)
+                noisy=config.dagger_noise, plan=plan, simulator=simulator)
             clone_success.append(visited.success_rate)
             data = demonstrations.concatenate([data, visited])
+            simulated += int(np.sum(visited.simulated_steps))
             fit = self._learner.warm_start(data.observations, data.actions)
             logging.info("DAgger round %d: the clone succeeded in %.0f %% of %d episodes; "
                          "refit on %d steps: %s", round_index, 100 * visited.success_rate,
                          visited.episodes, len(data.observations), fit)
+        if simulated:  # env steps of the lookahead teacher's simulations
+            summary["teacher_simulated_steps"] = simulated
         if config.dagger_rounds:
             summary.update(dagger_clone_success_rates=clone_success,
                            dagger_steps=len(data.observations), dagger_final_fit=fit)
