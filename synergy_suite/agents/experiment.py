@@ -18,7 +18,7 @@ from typing import Dict, List, Sequence
 import numpy as np
 
 from synergy_suite import fileio
-from synergy_suite.agents.npg import config as config_lib, training
+from synergy_suite.agents.npg import config as config_lib, teacher as teacher_lib, training
 from synergy_suite.tasks import objects
 
 # The paper's Table 2: success % (mean, std over 3 seeds), 5000 x 200 x 1000 steps.
@@ -139,7 +139,9 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
                 + (f", {config.dagger_rounds} DAgger rounds" if config.dagger_rounds else "")
                 + f" + DAPG's augmented gradient, initial log-std {config.init_log_std}"
                 + (", time observed" if config.observe_time else "")
-                + (f", teacher {config.teacher} (grasp trials in each run's teacher.json"
+                + (f", teacher {config.teacher} (grasp trials"
+                   + (" and the yaw-bin round" if config.teacher == "binned" else "")
+                   + " in each run's teacher.json"
                    + (", lookahead simulations in its demonstrations.json"
                       if config.teacher == "lookahead" else "") + ", on top)"
                    if config.teacher != "default" else "")
@@ -198,11 +200,17 @@ def teacher_table(config: ExperimentConfig) -> str:
         demos = _read_json(os.path.join(run_dir, "demonstrations.json"))
         result = _read_json(result_path(run_dir))
         plan = chosen.get("plan", {})
+        bins = chosen.get("yaw_bins") if config.teacher == "binned" else None
+        if bins:  # the best of the bin round, which ranks on more episodes
+            plan = teacher_lib.ranked_finalists(chosen)[bins["overall"]]
         synergy = plan.get("grasp_synergy")
         rounds = demos.get("dagger_clone_success_rates") or [None]
         geometry = plan.get("geometry", config.teacher if config.demo_episodes else "—")
         if config.teacher == "lookahead" and chosen:
             geometry = f"per episode among {len(chosen['finalists'])}; best: {geometry}"
+        if bins:
+            geometry = (f"per yaw bin ({len(bins['choice'])}), {len(set(bins['choice']))} "
+                        f"of {len(chosen['finalists'])} finalists; best: {geometry}")
         lines.append(" | ".join([
             f"| {name}", space, str(seed), geometry,
             "—" if synergy is None else "(" + ", ".join(f"{v:g}" for v in synergy) + ")",

@@ -97,14 +97,3 @@ class LookaheadPolicy:
             self._policy = scripted_policy.ScriptedRelocatePolicy(
                 self._env, self._plans[self.prediction.index])
         return self._policy(timestep)
-
-
-def make_expert(env, plan=None, simulator=None):
-    """The scripted policy of `plan`: a RelocatePlan (default: its defaults), or a
-    PlanSequence, which needs `simulator`."""
-    if isinstance(plan, PlanSequence):
-        if simulator is None:
-            raise ValueError("a lookahead plan sequence needs a simulator environment")
-        return LookaheadPolicy(env, plan, simulator)
-    return scripted_policy.ScriptedRelocatePolicy(
-        env, scripted_policy.RelocatePlan() if plan is None else plan)

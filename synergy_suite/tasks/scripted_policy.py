@@ -84,13 +84,17 @@ def grasp_synergy_size(action_space) -> int:
     return action_space.synergy_size - (action_space.name == "synergy_closure")
 
 
+def object_yaw(quaternion) -> float:
+    """The yaw (rad, in [-pi, pi]) of a body's x axis about the vertical."""
+    rotation = np.empty(9)
+    mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
+    return float(np.arctan2(rotation[3], rotation[0]))
+
+
 def grasp_yaw(quaternion) -> float:
     """The hand yaw (rad, in [-pi/2, pi/2)) that lays the object across the fingers
     as the grasp data hold it: object yaw 0 or pi relative to the hand."""
-    rotation = np.empty(9)
-    mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
-    yaw = np.arctan2(rotation[3], rotation[0])
-    return float((yaw + np.pi / 2) % np.pi - np.pi / 2)
+    return float((object_yaw(quaternion) + np.pi / 2) % np.pi - np.pi / 2)
 
 
 def most_open_synergy(action_space, grid: int = 5) -> np.ndarray:

@@ -5,7 +5,7 @@ import pytest
 
 from synergy_suite import tasks
 from synergy_suite.agents.npg import acting
-from synergy_suite.tasks import scripted_lookahead, scripted_policy
+from synergy_suite.tasks import experts, scripted_lookahead, scripted_policy
 
 _GOOD = scripted_policy.RelocatePlan(gravity_compensation=True)
 _NO_GRASP = scripted_policy.RelocatePlan(gravity_compensation=True, closure=0.0)
@@ -62,12 +62,10 @@ def test_bad_lookahead_setups_are_refused():
         scripted_lookahead.PlanSequence(())
     sequence = scripted_lookahead.PlanSequence((_GOOD,))
     with pytest.raises(ValueError, match="needs a simulator"):
-        scripted_lookahead.make_expert(env, sequence)
+        experts.make_expert(env, sequence)
     with pytest.raises(ValueError, match="its own simulator"):
         scripted_lookahead.LookaheadPolicy(env, sequence, env)
     policy = scripted_lookahead.LookaheadPolicy(env, sequence,
                                                 _env("relocate_hammer", time_limit=10))
     with pytest.raises(ValueError, match="not an environment of the same task"):
         policy(env.reset())
-    assert isinstance(scripted_lookahead.make_expert(env, _GOOD),
-                      scripted_policy.ScriptedRelocatePolicy)

@@ -60,17 +60,17 @@ def collect(env, episodes: int, seed: int, progress: bool = True, snapshot=None,
     at its own log-std, as NPG will explore) and the scripted policy only labels
     each visited state with the action it would take (a DAgger round; the noise
     makes it DART-like). `round_index` gives each round its own episodes. `plan`
-    is the scripted policy's RelocatePlan (default: its defaults), or a
-    PlanSequence chosen from per episode by simulating in `simulator`.
+    is the scripted policy's RelocatePlan (default: its defaults), a YawBinnedPlan,
+    or a PlanSequence chosen from per episode by simulating in `simulator`.
     """
-    from synergy_suite.tasks import relocate, scripted_lookahead  # physics side only
+    from synergy_suite.tasks import experts, relocate  # physics side only
     if not isinstance(getattr(env, "task", None), relocate.Relocate):
         raise TypeError("demonstrations need a relocate task (the scripted policy reads "
                         f"its object and target); got {type(getattr(env, 'task', env))}")
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     spec = env.action_spec()
-    expert = scripted_lookahead.make_expert(env, plan, simulator)
+    expert = experts.make_expert(env, plan, simulator)
     learner = None if snapshot is None else acting.NumpyPolicy(snapshot)
     observations, actions, successes, returns, simulated = [], [], [], [], []
     seeds = acting.episode_seeds(seed + _DEMO_SALT, round_index, episodes)
@@ -118,7 +118,9 @@ def load(path: str, obs_dim: int, action_dim: int) -> Demonstrations:
         with np.load(path, allow_pickle=False) as data:
             demos = Demonstrations(**{f.name: np.array(data[f.name])
                                       for f in dataclasses.fields(Demonstrations)
-                                      if f.name in data.files or f.default is not None})
+                                      # a required field that is absent raises below
+                                      if f.name in data.files
+                                      or f.default is dataclasses.MISSING})
     except FileNotFoundError:
         raise
     except Exception as e:

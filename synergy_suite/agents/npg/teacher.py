@@ -21,6 +21,11 @@ final episodes.
 The `lookahead` teacher runs the compensated trials and keeps all finalists: per
 episode it simulates them in rank order from the episode's initial state and
 follows the first that succeeds (tasks/scripted_lookahead.py).
+The `binned` teacher runs the compensated trials, then a bin round: every
+finalist plays `YawBinning.episodes` fresh episodes, and each yaw bin of the
+object's initial pose gets the finalist that won most of its episodes there
+(tasks/scripted_binned.py). The round also ranks the finalists on far more
+episodes than the final's 24.
 """
 
 import dataclasses
@@ -35,12 +40,14 @@ from tqdm import tqdm
 from synergy_suite.agents.npg import acting
 from synergy_suite.fileio import atomic_write
 
-TEACHERS = ("default", "selected", "compensated", "lookahead")
+TEACHERS = ("default", "selected", "compensated", "lookahead", "binned")
 HELP = ("Scripted plan of the demonstrations and DAgger labels: default; selected (per "
         "run, by trial: the default or the grasp-aligned geometry and, in synergy spaces, "
         "the grasp synergy); or compensated (selected among arms that feed their gravity "
         "forward, also aiming 2 cm deeper); or lookahead (the compensated finalists, "
-        "one per episode: the first whose simulation from the episode's start succeeds).")
+        "one per episode: the first whose simulation from the episode's start succeeds); "
+        "or binned (the compensated finalists, one per yaw bin of the object's initial "
+        "pose: the one that won most trial episodes in that bin).")
 FILE_NAME = "teacher.json"
 _SELECTION_SALT = 7_331  # selection episodes differ from demonstrations and training
 
@@ -85,6 +92,20 @@ SELECTIONS = {
                                   semifinalists=32, finalists=8, final_episodes=24),
 }
 SELECTIONS["lookahead"] = SELECTIONS["compensated"]  # the same trials, every finalist kept
+SELECTIONS["binned"] = SELECTIONS["compensated"]  # the same trials, then a bin round
+
+
+@dataclasses.dataclass(frozen=True)
+class YawBinning:
+    """The bin round of the `binned` teacher: `episodes` per finalist, `bins` equal
+    sectors of the object's initial yaw (8: 45 degrees each)."""
+    episodes: int = 96
+    bins: int = 8
+
+    def __post_init__(self):
+        if self.episodes < 1 or self.bins < 1:
+            raise ValueError(f"a bin round needs episodes and bins, got {self.episodes} "
+                             f"episodes and {self.bins} bins")
 
 
 def check_name(name: str) -> str:
@@ -93,19 +114,26 @@ def check_name(name: str) -> str:
     return name
 
 
-def _score(env, plan, seeds: Sequence[int]) -> Tuple[int, float]:
-    """(successes, mean return) of the scripted plan on these episodes."""
+def _episodes(env, plan, seeds: Sequence[int]) -> List[Tuple[float, bool, float]]:
+    """(object's initial yaw, success, return) of each episode of the scripted plan."""
     from synergy_suite.tasks import scripted_policy
     policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
-    successes, total = 0, 0.0
+    episodes = []
     for seed in seeds:
         acting.seed_environment(env, seed)
-        timestep = env.reset()
+        timestep, total = env.reset(), 0.0
+        yaw = scripted_policy.object_yaw(env.task.prop.get_pose(env.physics)[1])
         while not timestep.last():
             timestep = env.step(policy(timestep))
             total += timestep.reward
-        successes += bool(env.task.episode_success)
-    return successes, total / len(seeds)
+        episodes.append((yaw, bool(env.task.episode_success), total))
+    return episodes
+
+
+def _score(env, plan, seeds: Sequence[int]) -> Tuple[int, float]:
+    """(successes, mean return) of the scripted plan on these episodes."""
+    episodes = _episodes(env, plan, seeds)
+    return sum(e[1] for e in episodes), sum(e[2] for e in episodes) / len(seeds)
 
 
 def candidate_plans(env, selection: GraspSelection = GraspSelection()) -> List[Dict]:
@@ -182,6 +210,42 @@ def select_plan(env, seed: int, selection: GraspSelection = GraspSelection(),
                 selection=dataclasses.asdict(selection))
 
 
+def bin_finalists(env, seed: int, chosen: Dict, binning: YawBinning = YawBinning(),
+                  progress: bool = True) -> Dict[str, object]:
+    """The bin round: which ranked finalist (an index into ranked_finalists)
+    teaches each yaw bin, with every finalist's successes per bin and the cost.
+
+    A bin goes to the finalist with the most successes there, then the highest
+    return there, then the better rank; a bin no episode fell in, to the finalist
+    best over the whole round. All finalists play the same episodes.
+    """
+    from synergy_suite.tasks import scripted_binned
+    plans = ranked_finalists(chosen)
+    seeds = acting.episode_seeds(seed + _SELECTION_SALT, 3, binning.episodes)
+    counts = np.zeros(binning.bins, np.int64)
+    successes = np.zeros((len(plans), binning.bins), np.int64)
+    returns = np.zeros((len(plans), binning.bins))
+    for j, candidate in enumerate(tqdm(plans, desc="teacher bin round", unit="plan",
+                                       disable=not progress)):
+        for yaw, success, total in _episodes(env, plan_from(candidate), seeds):
+            k = scripted_binned.yaw_bin(yaw, binning.bins)
+            counts[k] += j == 0
+            successes[j, k] += success
+            returns[j, k] += total
+
+    def best(k=None):
+        columns = slice(None) if k is None else k
+        return min(range(len(plans)), key=lambda j: (
+            -successes[j, columns].sum(), -returns[j, columns].sum(), j))
+
+    choice = [best(k) if counts[k] else best() for k in range(binning.bins)]
+    episodes = len(plans) * binning.episodes
+    return dict(choice=choice, overall=best(), episodes_per_bin=counts.tolist(),
+                successes=successes.tolist(), episodes=episodes,
+                env_steps=episodes * env.task.config.time_limit,
+                binning=dataclasses.asdict(binning))
+
+
 def ranked_finalists(chosen: Dict) -> List[Dict]:
     """The finalists of a selection, best first (final successes, then return)."""
     return [f["plan"] for f in sorted(chosen["finalists"], key=lambda f: (
@@ -193,29 +257,55 @@ def _plan_of(name: str, chosen: Dict):
         from synergy_suite.tasks import scripted_lookahead
         return scripted_lookahead.PlanSequence(
             tuple(plan_from(c) for c in ranked_finalists(chosen)))
+    if name == "binned":
+        from synergy_suite.tasks import scripted_binned
+        return scripted_binned.YawBinnedPlan(
+            tuple(plan_from(c) for c in ranked_finalists(chosen)),
+            tuple(int(c) for c in chosen["yaw_bins"]["choice"]))
     return plan_from(chosen["plan"])
 
 
 def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool = True,
-              selection: Optional[GraspSelection] = None):
+              selection: Optional[GraspSelection] = None,
+              binning: YawBinning = YawBinning()):
     """The run's scripted plan: `default`, or one chosen by trial (`selection`,
     default: the teacher's own, SELECTIONS), read back from `workdir` where an
-    earlier start chose it; for `lookahead`, the PlanSequence of all finalists."""
+    earlier start chose it; for `lookahead`, the PlanSequence of all finalists;
+    for `binned`, the YawBinnedPlan of the bin round (`binning`).
+
+    The trials are saved before the bin round, so a crash in it keeps them.
+    """
     from synergy_suite.tasks import scripted_policy  # physics side only
     check_name(name)
     if name == "default":
         return scripted_policy.RelocatePlan()
     path = None if workdir is None else os.path.join(workdir, FILE_NAME)
+
+    def save(chosen):
+        if path is not None:
+            os.makedirs(workdir, exist_ok=True)
+            atomic_write(path, json.dumps(chosen, indent=1).encode())
+
+    chosen = None
     if path is not None and os.path.exists(path):
         try:
             with open(path) as f:
-                return _plan_of(name, json.load(f))
+                chosen = json.load(f)
+            ranked_finalists(chosen)
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
             raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it to "
                                "choose the plan again") from e
-    chosen = select_plan(env, seed, SELECTIONS[name] if selection is None else selection,
-                         progress=progress)
-    if path is not None:
-        os.makedirs(workdir, exist_ok=True)
-        atomic_write(path, json.dumps(chosen, indent=1).encode())
-    return _plan_of(name, chosen)
+    if chosen is None:
+        chosen = select_plan(env, seed, SELECTIONS[name] if selection is None else selection,
+                             progress=progress)
+        save(chosen)
+    if name == "binned" and "yaw_bins" not in chosen:
+        chosen["yaw_bins"] = bin_finalists(env, seed, chosen, binning, progress=progress)
+        chosen["episodes"] += chosen["yaw_bins"]["episodes"]
+        chosen["env_steps"] += chosen["yaw_bins"]["env_steps"]
+        save(chosen)
+    try:
+        return _plan_of(name, chosen)
+    except (ValueError, KeyError, TypeError, AttributeError) as e:
+        raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it to "
+                           "choose the plan again") from e
