@@ -249,3 +249,65 @@ def test_demonstrations_saved_before_the_lookahead_load_with_no_simulations(tmp_
     np.savez(path, observations=demos.observations, actions=demos.actions)
     with pytest.raises(demonstrations.DemonstrationError, match="not a readable"):
         demonstrations.load(path, obs_dim, action_dim)
+
+
+def _finalists(env, *plans):
+    """A teacher.json-like choice whose finalists are `plans`, ranked as given."""
+    candidate = teacher.candidate_plans(env, _TINY)[0]
+    finalists = [dict(plan=dict(candidate, **dataclasses.asdict(p)), final_successes=0,
+                      final_return=-float(rank)) for rank, p in enumerate(plans)]
+    return {"plan": finalists[0]["plan"], "finalists": finalists, "episodes": 10,
+            "env_steps": 300}
+
+
+def test_the_bin_round_gives_each_yaw_bin_the_plan_that_wins_there():
+    env = _env("joints", "relocate_apple", time_limit=200)
+    no_grasp = scripted_policy.RelocatePlan(gravity_compensation=True, closure=0.0)
+    good = scripted_policy.RelocatePlan(gravity_compensation=True)
+    chosen = _finalists(env, no_grasp, good)  # the worse plan ranked first
+    binning = teacher.YawBinning(episodes=6, bins=16)
+    bins = teacher.bin_finalists(env, 1, chosen, binning, progress=False)
+    assert bins == teacher.bin_finalists(env, 1, chosen, binning, progress=False)
+    counts = np.array(bins["episodes_per_bin"])
+    assert counts.sum() == 6 and (counts == 0).any()  # 6 episodes cannot fill 16 bins
+    successes = np.array(bins["successes"])
+    assert successes[0].sum() == 0 and successes[1].sum() >= 3  # closure 0 lifts nothing
+    assert bins["overall"] == 1
+    # Bins with episodes go to the plan that did better there (the good one wins on
+    # return where neither succeeded); empty bins to the best overall.
+    assert bins["choice"] == [1] * 16
+    assert bins["episodes"] == 12 and bins["env_steps"] == 12 * 200
+    with pytest.raises(ValueError, match="needs episodes and bins"):
+        teacher.YawBinning(episodes=0)
+
+
+def test_the_binned_teacher_adds_its_round_to_kept_trials_once(tmp_path, monkeypatch):
+    from synergy_suite.tasks import scripted_binned
+    env = _env("joints", "relocate_camera", time_limit=20)
+    plans = (scripted_policy.RelocatePlan(), scripted_policy.RelocatePlan(hover=0.12))
+    path = tmp_path / teacher.FILE_NAME
+    path.write_text(json.dumps(_finalists(env, *plans)))  # trials kept, no bin round yet
+
+    def never(*args, **kwargs):
+        raise AssertionError("kept work is not done again")
+    monkeypatch.setattr(teacher, "select_plan", never)
+    binning = teacher.YawBinning(episodes=4, bins=2)
+    binned = teacher.make_plan(str(tmp_path), env, "binned", seed=0, progress=False,
+                               binning=binning)
+    chosen = json.loads(path.read_text())
+    assert binned == scripted_binned.YawBinnedPlan(plans, tuple(chosen["yaw_bins"]["choice"]))
+    assert chosen["episodes"] == 10 + 2 * 4 and chosen["env_steps"] == 300 + 2 * 4 * 20
+    monkeypatch.setattr(teacher, "bin_finalists", never)
+    assert teacher.make_plan(str(tmp_path), env, "binned", seed=0, binning=binning) == binned
+    # The same trials also serve the single-plan teacher: its best plan.
+    assert teacher.make_plan(str(tmp_path), env, "compensated", seed=0) == plans[0]
+    assert teacher.SELECTIONS["binned"] == teacher.SELECTIONS["compensated"]
+
+
+@pytest.mark.parametrize("content", ['{"plan": {}}', '[]', '{"yaw_bins": {"choice": [0]}}'])
+def test_the_binned_teacher_refuses_a_file_it_cannot_use(tmp_path, content):
+    path = tmp_path / teacher.FILE_NAME
+    path.write_text(content)
+    with pytest.raises(teacher.TeacherError, match="not a readable teacher file"):
+        teacher.make_plan(str(tmp_path), _env("joints"), "binned", seed=0)
+    assert path.read_text() == content  # left as is

@@ -286,15 +286,19 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
             os.makedirs(workdir, exist_ok=True)
             atomic_write(path, json.dumps(chosen, indent=1).encode())
 
+    def unreadable(error):
+        return TeacherError(f"{path} is not a readable teacher file ({error}); delete it "
+                            "to choose the plan again")
+
     chosen = None
     if path is not None and os.path.exists(path):
         try:
             with open(path) as f:
                 chosen = json.load(f)
-            ranked_finalists(chosen)
+            if name == "binned":
+                ranked_finalists(chosen)  # the bin round needs them
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
-            raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it to "
-                               "choose the plan again") from e
+            raise unreadable(e) from e
     if chosen is None:
         chosen = select_plan(env, seed, SELECTIONS[name] if selection is None else selection,
                              progress=progress)
@@ -307,5 +311,4 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
     try:
         return _plan_of(name, chosen)
     except (ValueError, KeyError, TypeError, AttributeError) as e:
-        raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it to "
-                           "choose the plan again") from e
+        raise unreadable(e) from e
