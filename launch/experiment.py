@@ -90,6 +90,7 @@ def main(argv):
         fileio.atomic_write(os.path.join(_OUT.value, "teachers.md"),
                             experiment.teacher_table(config).encode())
     experiment.figure5(config, os.path.join(_OUT.value, "figure5.png"))
+    experiment.yaw_bin_figure(config, os.path.join(_OUT.value, "yaw_bins.png"))
     if _FRAMES.value:
         for name in config.objects:
             experiment.frame_strip(config, name, os.path.join(_OUT.value, f"frames_{name}.png"))

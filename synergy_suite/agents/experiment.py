@@ -274,6 +274,48 @@ def figure5(config: ExperimentConfig, path: str):
     fileio.atomic_write(path, buffer.getvalue())
 
 
+def yaw_bin_figure(config: ExperimentConfig, path: str) -> bool:
+    """Per run of a `binned` teacher: each finalist's success % in each yaw bin of its
+    bin round, the bins' choices framed. False (nothing written) if no run has one."""
+    panels = []
+    for name, space, seed in config.runs():
+        chosen = _read_json(os.path.join(config.run_dir(name, space, seed), "teacher.json"))
+        if "yaw_bins" in chosen:
+            panels.append((f"{name} {space} seed {seed}", chosen["yaw_bins"]))
+    if not panels:
+        return False
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+    columns = min(3, len(panels))
+    rows = -(-len(panels) // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 3.2 * rows),
+                                squeeze=False)
+    for axis, (title, bins) in zip(axes.flat, panels):
+        counts = np.maximum(np.array(bins["episodes_per_bin"]), 1)
+        rates = 100 * np.array(bins["successes"]) / counts
+        image = axis.imshow(rates, vmin=0, vmax=100, cmap="viridis", aspect="auto")
+        for k, j in enumerate(bins["choice"]):
+            axis.add_patch(Rectangle((k - 0.5, j - 0.5), 1, 1, fill=False, ec="red", lw=2))
+        width = 360 / len(bins["choice"])
+        axis.set_xticks(range(len(bins["choice"])),
+                        [f"{-180 + width * k:.0f}" for k in range(len(bins["choice"]))],
+                        fontsize=7)
+        axis.set(title=title, xlabel="object's initial yaw, bin start (degrees)",
+                 ylabel="finalist (rank)")
+        figure.colorbar(image, ax=axis, label="success %")
+    for axis in list(axes.flat)[len(panels):]:
+        axis.axis("off")
+    figure.suptitle("Bin round of the binned teacher (red: the plan each bin follows)")
+    figure.tight_layout()
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=80)
+    plt.close(figure)
+    fileio.atomic_write(path, buffer.getvalue())
+    return True
+
+
 def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: int = 6,
                 size: int = 200, seed: int = 0):
     """Rows: each action space's final policy; columns: frames of one episode."""

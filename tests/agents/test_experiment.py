@@ -111,3 +111,26 @@ def test_the_teacher_table_reads_each_run_s_teacher_and_imitation_files(tmp_path
     assert experiment.teacher_table(config).splitlines()[2] == (
         "| apple | synergy | 0 | per episode among 3; best: grasp_aligned_wrist_up "
         "| (0, -1, 1, 0) | 141,600 | 123,400 | 46 | 63 | 42 | 50 |")
+
+
+def test_a_binned_teacher_s_runs_get_their_bin_table_row_and_figure(tmp_path):
+    config = dataclasses.replace(CONFIG, workdir=str(tmp_path), demo_episodes=2,
+                                 teacher="binned")
+    assert not experiment.yaw_bin_figure(config, str(tmp_path / "none.png"))
+    assert not (tmp_path / "none.png").exists()  # no run has a bin round yet
+    run_dir = config.run_dir("apple", "synergy", 0)
+    os.makedirs(run_dir)
+    finalists = [dict(plan=dict(geometry=g, grasp_synergy=z), final_successes=s,
+                      final_return=0.0)
+                 for g, z, s in (("default", [1, 0, 0, 0], 5), ("grasp_aligned", None, 4))]
+    bins = dict(choice=[1, 0, 1, 1], overall=1, episodes_per_bin=[2, 3, 0, 1],
+                successes=[[0, 3, 0, 0], [2, 1, 0, 1]], episodes=12, env_steps=120)
+    with open(os.path.join(run_dir, "teacher.json"), "w") as f:
+        json.dump(dict(plan=finalists[0]["plan"], finalists=finalists, env_steps=500,
+                       yaw_bins=bins), f)
+    # The row names the bin round's best (the second finalist), not the trials' best.
+    assert experiment.teacher_table(config).splitlines()[2] == (
+        "| apple | synergy | 0 | per yaw bin (4), 2 of 2 finalists; best: grasp_aligned "
+        "| — | 500 | 0 | — | — | — | — |")
+    assert experiment.yaw_bin_figure(config, str(tmp_path / "yaw_bins.png"))
+    assert (tmp_path / "yaw_bins.png").stat().st_size > 5_000
