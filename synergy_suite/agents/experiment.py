@@ -140,7 +140,8 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
                 + f" + DAPG's augmented gradient, initial log-std {config.init_log_std}"
                 + (", time observed" if config.observe_time else "")
                 + (f", teacher {config.teacher} (grasp trials"
-                   + (" and the yaw-bin round" if config.teacher == "binned" else "")
+                   + (" and the bin round" if config.teacher in teacher_lib.BINNINGS
+                      else "")
                    + " in each run's teacher.json"
                    + (", lookahead simulations in its demonstrations.json"
                       if config.teacher == "lookahead" else "") + ", on top)"
@@ -200,7 +201,7 @@ def teacher_table(config: ExperimentConfig) -> str:
         demos = _read_json(os.path.join(run_dir, "demonstrations.json"))
         result = _read_json(result_path(run_dir))
         plan = chosen.get("plan", {})
-        bins = chosen.get("yaw_bins") if config.teacher == "binned" else None
+        bins = chosen.get("yaw_bins") if config.teacher in teacher_lib.BINNINGS else None
         if bins:  # the best of the bin round, which ranks on more episodes
             plan = teacher_lib.ranked_finalists(chosen)[bins["overall"]]
         synergy = plan.get("grasp_synergy")
@@ -208,7 +209,9 @@ def teacher_table(config: ExperimentConfig) -> str:
         geometry = plan.get("geometry", config.teacher if config.demo_episodes else "—")
         if config.teacher == "lookahead" and chosen:
             geometry = f"per episode among {len(chosen['finalists'])}; best: {geometry}"
-        if bins:
+        if bins and config.teacher == "reranked":
+            geometry = f"{geometry} (rank {bins['overall'] + 1} of the trials)"
+        elif bins:
             geometry = (f"per yaw bin ({len(bins['choice'])}), {len(set(bins['choice']))} "
                         f"of {len(chosen['finalists'])} finalists; best: {geometry}")
         lines.append(" | ".join([
@@ -275,8 +278,9 @@ def figure5(config: ExperimentConfig, path: str):
 
 
 def yaw_bin_figure(config: ExperimentConfig, path: str) -> bool:
-    """Per run of a `binned` teacher: each finalist's success % in each yaw bin of its
-    bin round, the bins' choices framed. False (nothing written) if no run has one."""
+    """Per run of a `binned` or `reranked` teacher: each finalist's success % in each
+    yaw bin of its bin round, the bins' choices framed. False (nothing written) if no
+    run has one."""
     panels = []
     for name, space, seed in config.runs():
         chosen = _read_json(os.path.join(config.run_dir(name, space, seed), "teacher.json"))
@@ -307,7 +311,7 @@ def yaw_bin_figure(config: ExperimentConfig, path: str) -> bool:
         figure.colorbar(image, ax=axis, label="success %")
     for axis in list(axes.flat)[len(panels):]:
         axis.axis("off")
-    figure.suptitle("Bin round of the binned teacher (red: the plan each bin follows)")
+    figure.suptitle("The teacher's bin round (red: the plan each bin follows)")
     figure.tight_layout()
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=80)

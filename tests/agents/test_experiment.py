@@ -134,3 +134,20 @@ def test_a_binned_teacher_s_runs_get_their_bin_table_row_and_figure(tmp_path):
         "| — | 500 | 0 | — | — | — | — |")
     assert experiment.yaw_bin_figure(config, str(tmp_path / "yaw_bins.png"))
     assert (tmp_path / "yaw_bins.png").stat().st_size > 5_000
+
+
+def test_a_reranked_run_s_row_names_the_bin_round_s_best_and_its_trial_rank(tmp_path):
+    config = dataclasses.replace(CONFIG, workdir=str(tmp_path), demo_episodes=2,
+                                 teacher="reranked")
+    run_dir = config.run_dir("apple", "synergy", 0)
+    os.makedirs(run_dir)
+    finalists = [dict(plan=dict(geometry=g, grasp_synergy=z), final_successes=s,
+                      final_return=0.0)
+                 for g, z, s in (("default", [1, 0, 0, 0], 5), ("grasp_aligned", [0, 1, 0, 0], 4))]
+    with open(os.path.join(run_dir, "teacher.json"), "w") as f:
+        json.dump(dict(plan=finalists[0]["plan"], finalists=finalists, env_steps=500,
+                       yaw_bins=dict(choice=[1], overall=1, episodes_per_bin=[6],
+                                     successes=[[2], [3]])), f)
+    assert experiment.teacher_table(config).splitlines()[2] == (
+        "| apple | synergy | 0 | grasp_aligned (rank 2 of the trials) | (0, 1, 0, 0) "
+        "| 500 | 0 | — | — | — | — |")

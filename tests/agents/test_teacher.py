@@ -311,3 +311,17 @@ def test_the_binned_teacher_refuses_a_file_it_cannot_use(tmp_path, content):
     with pytest.raises(teacher.TeacherError, match="not a readable teacher file"):
         teacher.make_plan(str(tmp_path), _env("joints"), "binned", seed=0)
     assert path.read_text() == content  # left as is
+
+
+def test_the_reranked_teacher_follows_the_best_finalist_of_a_one_bin_round(tmp_path):
+    env = _env("joints", "relocate_apple", time_limit=200)
+    no_grasp = scripted_policy.RelocatePlan(gravity_compensation=True, closure=0.0)
+    good = scripted_policy.RelocatePlan(gravity_compensation=True)
+    path = tmp_path / teacher.FILE_NAME
+    path.write_text(json.dumps(_finalists(env, no_grasp, good)))  # the worse ranked first
+    binning = teacher.YawBinning(episodes=3, bins=1)
+    assert teacher.make_plan(str(tmp_path), env, "reranked", seed=0, progress=False,
+                             binning=binning) == good
+    bins = json.loads(path.read_text())["yaw_bins"]
+    assert bins["choice"] == [1] and bins["overall"] == 1 and bins["episodes_per_bin"] == [3]
+    assert teacher.BINNINGS["reranked"].bins == 1

@@ -24,8 +24,10 @@ follows the first that succeeds (tasks/scripted_lookahead.py).
 The `binned` teacher runs the compensated trials, then a bin round: every
 finalist plays `YawBinning.episodes` fresh episodes, and each yaw bin of the
 object's initial pose gets the finalist that won most of its episodes there
-(tasks/scripted_binned.py). The round also ranks the finalists on far more
-episodes than the final's 24.
+(tasks/scripted_binned.py). The `reranked` teacher plays the same round with
+one bin: the finalist that won most of its episodes teaches every episode,
+chosen on 96 episodes instead of the final's 24 (the final's winner is often
+not the best finalist).
 """
 
 import dataclasses
@@ -40,14 +42,15 @@ from tqdm import tqdm
 from synergy_suite.agents.npg import acting
 from synergy_suite.fileio import atomic_write
 
-TEACHERS = ("default", "selected", "compensated", "lookahead", "binned")
+TEACHERS = ("default", "selected", "compensated", "lookahead", "binned", "reranked")
 HELP = ("Scripted plan of the demonstrations and DAgger labels: default; selected (per "
         "run, by trial: the default or the grasp-aligned geometry and, in synergy spaces, "
         "the grasp synergy); or compensated (selected among arms that feed their gravity "
         "forward, also aiming 2 cm deeper); or lookahead (the compensated finalists, "
         "one per episode: the first whose simulation from the episode's start succeeds); "
         "or binned (the compensated finalists, one per yaw bin of the object's initial "
-        "pose: the one that won most trial episodes in that bin).")
+        "pose: the one that won most trial episodes in that bin); or reranked (the "
+        "compensated finalist that won most of 96 further episodes).")
 FILE_NAME = "teacher.json"
 _SELECTION_SALT = 7_331  # selection episodes differ from demonstrations and training
 
@@ -93,12 +96,14 @@ SELECTIONS = {
 }
 SELECTIONS["lookahead"] = SELECTIONS["compensated"]  # the same trials, every finalist kept
 SELECTIONS["binned"] = SELECTIONS["compensated"]  # the same trials, then a bin round
+SELECTIONS["reranked"] = SELECTIONS["compensated"]
 
 
 @dataclasses.dataclass(frozen=True)
 class YawBinning:
-    """The bin round of the `binned` teacher: `episodes` per finalist, `bins` equal
-    sectors of the object's initial yaw (8: 45 degrees each)."""
+    """The bin round of the `binned` and `reranked` teachers: `episodes` per
+    finalist, `bins` equal sectors of the object's initial yaw (8: 45 degrees each;
+    1: one plan for every episode)."""
     episodes: int = 96
     bins: int = 8
 
@@ -106,6 +111,10 @@ class YawBinning:
         if self.episodes < 1 or self.bins < 1:
             raise ValueError(f"a bin round needs episodes and bins, got {self.episodes} "
                              f"episodes and {self.bins} bins")
+
+
+# The bin round each teacher plays after its trials (the others play none).
+BINNINGS = {"binned": YawBinning(), "reranked": YawBinning(bins=1)}
 
 
 def check_name(name: str) -> str:
@@ -257,6 +266,8 @@ def _plan_of(name: str, chosen: Dict):
         from synergy_suite.tasks import scripted_lookahead
         return scripted_lookahead.PlanSequence(
             tuple(plan_from(c) for c in ranked_finalists(chosen)))
+    if name == "reranked":
+        return plan_from(ranked_finalists(chosen)[int(chosen["yaw_bins"]["overall"])])
     if name == "binned":
         from synergy_suite.tasks import scripted_binned
         return scripted_binned.YawBinnedPlan(
@@ -267,11 +278,12 @@ def _plan_of(name: str, chosen: Dict):
 
 def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool = True,
               selection: Optional[GraspSelection] = None,
-              binning: YawBinning = YawBinning()):
+              binning: Optional[YawBinning] = None):
     """The run's scripted plan: `default`, or one chosen by trial (`selection`,
     default: the teacher's own, SELECTIONS), read back from `workdir` where an
     earlier start chose it; for `lookahead`, the PlanSequence of all finalists;
-    for `binned`, the YawBinnedPlan of the bin round (`binning`).
+    for `binned`, the YawBinnedPlan of the bin round (`binning`, default: the
+    teacher's own, BINNINGS); for `reranked`, the bin round's best finalist.
 
     The trials are saved before the bin round, so a crash in it keeps them.
     """
@@ -295,7 +307,7 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
         try:
             with open(path) as f:
                 chosen = json.load(f)
-            if name == "binned":
+            if name in BINNINGS:
                 ranked_finalists(chosen)  # the bin round needs them
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
             raise unreadable(e) from e
@@ -303,8 +315,9 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
         chosen = select_plan(env, seed, SELECTIONS[name] if selection is None else selection,
                              progress=progress)
         save(chosen)
-    if name == "binned" and "yaw_bins" not in chosen:
-        chosen["yaw_bins"] = bin_finalists(env, seed, chosen, binning, progress=progress)
+    if name in BINNINGS and "yaw_bins" not in chosen:
+        chosen["yaw_bins"] = bin_finalists(env, seed, chosen, binning or BINNINGS[name],
+                                           progress=progress)
         chosen["episodes"] += chosen["yaw_bins"]["episodes"]
         chosen["env_steps"] += chosen["yaw_bins"]["env_steps"]
         save(chosen)
