@@ -76,8 +76,9 @@ class TrainConfig:
     # scripted plan is timed by its step counter: a clone of it needs the time.
     observe_time: bool = False
     # The scripted plan that labels demonstrations and DAgger rounds: `default`, or
-    # one chosen by trial per run: `selected`, `compensated`, or per episode among the
-    # compensated finalists, `lookahead` or `binned` (agents/npg/teacher.py).
+    # one chosen by trial per run: `selected`, `compensated`, `reranked` (its finalists
+    # replayed on more episodes), or per episode among the compensated finalists,
+    # `lookahead` or `binned` (agents/npg/teacher.py).
     teacher: str = "default"
     npg: NPGConfig = NPGConfig()
 
