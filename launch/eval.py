@@ -8,11 +8,16 @@
 
     python launch/eval.py --task=all --policy=scripted --action_space=synergy_closure
 
+    python launch/eval.py --checkpoint=RUN_A,RUN_B --teacher_of=RUN_A,RUN_B --report=out.md
+
 Policies: `random` (uniform actions), `zero` (the all-zeros action, which
 commands every actuator's mid-range), `home` (holds the start pose; joints
 only), `scripted` (hover, descend, close, carry: what the action space allows
 before any learning, from privileged state; `tasks/scripted_policy.py`); or a
-trained NPG checkpoint (its deterministic mean policy, on its own task).
+trained NPG checkpoint (its deterministic mean policy, on its own task); or the
+scripted plan a run's teacher chose (`--teacher_of`: its teacher.json, on the
+run's task and action space). Each line ends with the episodes' outcomes: success,
+or the first stage that failed (no_lift, dropped, missed_target, brief_at_target).
 """
 
 import os
@@ -21,6 +26,7 @@ from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import evaluation, tasks
+from synergy_suite.fileio import atomic_write
 from synergy_suite.agents.npg import acting, builder
 
 _TASK = flags.DEFINE_string("task", "relocate_flashlight",
@@ -36,8 +42,13 @@ _VIDEO = flags.DEFINE_string("video", None, "Write the first episode(s) to this 
                              "(offscreen: MUJOCO_GL=egl, the default, or osmesa).")
 _VIDEO_EPISODES = flags.DEFINE_integer("video_episodes", 1, "Episodes in the video.")
 _CAMERA = flags.DEFINE_string("camera", "fixed", "Camera: fixed, front or side.")
-_CHECKPOINT = flags.DEFINE_string("checkpoint", None, "An NPG checkpoint.pkl (or its "
-                                  "workdir): evaluates its mean policy on its task.")
+_CHECKPOINT = flags.DEFINE_list("checkpoint", [], "NPG checkpoint.pkl files (or their "
+                                "workdirs): evaluates each one's mean policy on its task.")
+_TEACHER_OF = flags.DEFINE_list("teacher_of", [], "Training runs' workdirs: evaluates the "
+                                "scripted plan each one's teacher chose (teacher.json; never "
+                                "re-chosen), on the run's task and action space.")
+_REPORT = flags.DEFINE_string("report", None, "Also write every line's result to this "
+                              "markdown table (rewritten atomically after each line).")
 
 
 def _policy(name, env, seed):
@@ -57,8 +68,8 @@ def _policy(name, env, seed):
         task.action_space.from_control(task.hand.home_control(env.physics)))
 
 
-def _checkpoint_policy(path):
-    """(the run's TrainConfig, policy) of a training checkpoint."""
+def _run_config(path):
+    """(the run's TrainConfig, its checkpoint's state) of a checkpoint or its workdir."""
     from synergy_suite.agents.npg import training  # reads the pickle; no JAX needed
 
     if os.path.isdir(path):
@@ -67,42 +78,91 @@ def _checkpoint_policy(path):
         state = training.load_checkpoint(path)
     except (FileNotFoundError, training.CheckpointError) as e:
         raise app.UsageError(str(e)) from e
-    config = training.config_from_dict(state["config"])
+    return training.config_from_dict(state["config"]), state
+
+
+def _mean_policy(state):
+    """The deterministic mean policy of a checkpoint's state."""
     policy = acting.NumpyPolicy(state["policy"])
-    act = lambda timestep: policy.mean(acting.flatten_observation(timestep.observation))
-    return config, act
+    return lambda timestep: policy.mean(acting.flatten_observation(timestep.observation))
+
+
+def _teacher_policy(workdir, config, env_factory, env):
+    """The scripted expert of the plan a run's teacher chose, read from its workdir."""
+    from synergy_suite.agents.npg import teacher
+    from synergy_suite.tasks import experts
+
+    if config.teacher != "default" and not os.path.exists(
+            os.path.join(workdir, teacher.FILE_NAME)):
+        raise app.UsageError(f"{workdir} holds no {teacher.FILE_NAME}: its "
+                             f"{config.teacher} teacher never chose a plan there")
+    try:
+        plan = teacher.make_plan(workdir, env, config.teacher, config.seed, progress=False)
+    except teacher.TeacherError as e:
+        raise app.UsageError(str(e)) from e
+    simulator = env_factory() if config.teacher == "lookahead" else None
+    return experts.make_expert(env, plan, simulator)
+
+
+def _video_path(label: str, many: bool):
+    """--video, or with several evaluations one file per `label`."""
+    video = _VIDEO.value
+    if video and many:
+        stem, ext = video.rsplit(".", 1) if "." in video else (video, "mp4")
+        video = f"{stem}_{label}.{ext}"
+    return video
+
+
+def _evaluations():
+    """(label, make) of every evaluation asked for; make() builds (task, a description
+    of the policy, env, policy)."""
+    jobs = []
+    # Run by run (a policy beside its teacher), in the order given.
+    runs = list(dict.fromkeys(_CHECKPOINT.value + _TEACHER_OF.value))
+    for run in runs:
+        for kind in [k for k, given in (("policy", _CHECKPOINT.value),
+                                        ("teacher", _TEACHER_OF.value)) if run in given]:
+            def make(run=run, kind=kind):
+                config, state = _run_config(run)
+                # The run's own task, action space and observations (e.g. observe_time).
+                env_factory = builder.make_env_factory(config)
+                env = env_factory(seed=_SEED.value)
+                if kind == "policy":
+                    return config.task, f"policy={run}", env, _mean_policy(state)
+                workdir = run if os.path.isdir(run) else os.path.dirname(run)
+                return (config.task, f"teacher={config.teacher}  run={run}", env,
+                        _teacher_policy(workdir, config, env_factory, env))
+            jobs.append((f"{kind}{len(jobs)}", make))
+    if jobs:
+        return jobs
+    for name in tasks.ALL if _TASK.value == "all" else [_TASK.value]:
+        def make(name=name):
+            try:
+                env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value,
+                                 action_space=_ACTION_SPACE.value)
+            except ValueError as e:  # unknown task, bad time limit: say so, no traceback
+                raise app.UsageError(str(e)) from e
+            return (name, f"policy={_POLICY.value}  action_space={_ACTION_SPACE.value}", env,
+                    _policy(_POLICY.value, env, _SEED.value))
+        jobs.append((name, make))
+    return jobs
 
 
 def main(argv):
     del argv
-    if _CHECKPOINT.value:
-        config, policy = _checkpoint_policy(_CHECKPOINT.value)
-        task = config.task
-        # The run's own task, action space and observations (e.g. observe_time).
-        env = builder.make_env_factory(config)(seed=_SEED.value)
-        result = evaluation.evaluate(env, policy, _EPISODES.value, video_path=_VIDEO.value,
+    jobs, rows = _evaluations(), []
+    for label, make in jobs:
+        task, description, env, policy = make()
+        video = _video_path(label, len(jobs) > 1)
+        result = evaluation.evaluate(env, policy, _EPISODES.value, video_path=video,
                                      video_episodes=_VIDEO_EPISODES.value,
                                      camera=_CAMERA.value)
-        print(f"{task}  policy={_CHECKPOINT.value}  {result.summary()}", flush=True)
-        return
-    names = tasks.ALL if _TASK.value == "all" else [_TASK.value]
-    for name in names:
-        try:
-            env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value,
-                             action_space=_ACTION_SPACE.value)
-        except ValueError as e:  # unknown task, bad time limit: say so, no traceback
-            raise app.UsageError(str(e)) from e
-        video = _VIDEO.value
-        if video and len(names) > 1:
-            stem, ext = video.rsplit(".", 1) if "." in video else (video, "mp4")
-            video = f"{stem}_{name}.{ext}"
-        result = evaluation.evaluate(
-            env, _policy(_POLICY.value, env, _SEED.value), _EPISODES.value,
-            video_path=video, video_episodes=_VIDEO_EPISODES.value, camera=_CAMERA.value)
-        print(f"{name}  policy={_POLICY.value}  action_space={_ACTION_SPACE.value}  "
-              f"{result.summary()}", flush=True)
+        print(f"{task}  {description}  {result.summary()}", flush=True)
         if video:
             print(f"video: {video}")
+        rows.append((task, description, result))
+        if _REPORT.value:
+            atomic_write(_REPORT.value, evaluation.report_table(rows).encode())
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ baseline is judged by the same rule.
 """
 
 import dataclasses
-from typing import Callable, List, Optional
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import dm_env
 import numpy as np
@@ -22,6 +22,12 @@ class EvalResult:
     returns: np.ndarray  # one per episode
     successes: np.ndarray  # bool, one per episode
     goal_steps: np.ndarray  # steps per episode within success_distance of the target
+    outcomes: np.ndarray  # str, one per episode: the task's episode_outcome (relocate.OUTCOMES)
+
+    def outcome_counts(self) -> Dict[str, int]:
+        """Episodes per outcome, every outcome of relocate.OUTCOMES listed."""
+        from synergy_suite.tasks import relocate
+        return {o: int(np.sum(self.outcomes == o)) for o in relocate.OUTCOMES}
 
     @property
     def success_rate(self) -> float:
@@ -34,7 +40,8 @@ class EvalResult:
     def summary(self) -> str:
         return (f"episodes {len(self.returns)}  success {100 * self.success_rate:.1f} %  "
                 f"return {self.mean_return:.2f} +- {np.std(self.returns):.2f}  "
-                f"goal steps {np.mean(self.goal_steps):.1f}")
+                f"goal steps {np.mean(self.goal_steps):.1f}  outcomes "
+                + " ".join(f"{o} {n}" for o, n in self.outcome_counts().items()))
 
 
 def random_policy(action_spec, seed=None) -> Policy:
@@ -56,7 +63,7 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
     """Runs `episodes` episodes; renders the first `video_episodes` to an mp4."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
-    returns, successes, goal_steps = [], [], []
+    returns, successes, goal_steps, outcomes = [], [], [], []
     frames: List[np.ndarray] = []
     bar = tqdm(range(episodes), desc="evaluate", unit="ep", disable=not progress)
     for episode in bar:
@@ -73,11 +80,28 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
         returns.append(total)
         successes.append(env.task.episode_success)
         goal_steps.append(env.task.goal_steps)
+        outcomes.append(env.task.episode_outcome(env.physics))
         bar.set_postfix(success=f"{100 * np.mean(successes):.0f}%",
                         ret=f"{np.mean(returns):.1f}")
     if video_path is not None:
         write_video(video_path, frames, fps=round(1.0 / env.control_timestep()))
-    return EvalResult(np.array(returns), np.array(successes, bool), np.array(goal_steps))
+    return EvalResult(np.array(returns), np.array(successes, bool), np.array(goal_steps),
+                      np.array(outcomes, dtype=str))
+
+
+def report_table(rows: Sequence[Tuple[str, str, EvalResult]]) -> str:
+    """A markdown table of (task, policy description, result) rows: success, return
+    and the episodes of each outcome."""
+    from synergy_suite.tasks import relocate
+    lines = ["| task | policy | episodes | success % | return | "
+             + " | ".join(relocate.OUTCOMES[1:]) + " |",
+             "|---|---|---|---|---|" + "---|" * (len(relocate.OUTCOMES) - 1)]
+    for task, description, result in rows:
+        counts = result.outcome_counts()
+        lines.append(f"| {task} | {description} | {len(result.returns)} | "
+                     f"{100 * result.success_rate:.0f} | {result.mean_return:.1f} | "
+                     + " | ".join(str(counts[o]) for o in relocate.OUTCOMES[1:]) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def write_video(path: str, frames, fps: int):

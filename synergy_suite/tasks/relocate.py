@@ -22,6 +22,8 @@ from synergy_suite.tasks import adroit, arena as arena_lib
 PHYSICS_TIMESTEP = 0.002
 CONTROL_TIMESTEP = 0.01  # frame skip 5, as DAPG
 PLACEMENT_CLEARANCE = 0.001  # m above the table, so a new object never penetrates it
+# How an episode ended, by the first stage it failed (`Relocate.episode_outcome`).
+OUTCOMES = ("success", "no_lift", "dropped", "missed_target", "brief_at_target")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,6 +120,7 @@ class Relocate(composer.Task):
                            physics_timestep=PHYSICS_TIMESTEP)
         self._steps = 0
         self._goal_steps = 0
+        self._lifted = False
         self._arrays_owner = None
 
     # ---- structure -------------------------------------------------------------
@@ -208,6 +211,7 @@ class Relocate(composer.Task):
         self._object_placer(physics, random_state)
         self._steps = 0
         self._goal_steps = 0
+        self._lifted = False
 
     def action_spec(self, physics):
         return self.action_space.action_spec()
@@ -220,6 +224,11 @@ class Relocate(composer.Task):
     def after_step(self, physics, random_state):
         self._steps += 1
         self._goal_steps += self.goal_achieved(physics)
+        self._lifted = self._lifted or self._object_lifted(physics)
+
+    def _object_lifted(self, physics) -> bool:
+        """The reward's lift indicator: o_z above the lift threshold."""
+        return bool(self._arrays(physics)[1][self._object_body_id, 2] > self._lift_threshold)
 
     def _positions(self, physics):
         """Palm, object and target positions as lists (fast scalar math)."""
@@ -262,3 +271,21 @@ class Relocate(composer.Task):
     def episode_success(self) -> bool:
         """DAPG's verdict: more than `success_steps` steps achieved the goal."""
         return self._goal_steps > self._config.success_steps
+
+    def episode_outcome(self, physics) -> str:
+        """One of OUTCOMES, so far in this episode: where a relocation failed.
+
+        `no_lift`: the object never rose above the lift threshold; `dropped`: it
+        did, never came within success_distance of the target, and lies below the
+        threshold now; `missed_target`: it is held but never reached the target;
+        `brief_at_target`: it reached the target for too few steps (late, or lost
+        there). Why: a success rate alone cannot say whether the grasp or the
+        carry fails, and the two call for different fixes.
+        """
+        if self.episode_success:
+            return "success"
+        if not self._lifted:
+            return "no_lift"
+        if self._goal_steps:
+            return "brief_at_target"
+        return "missed_target" if self._object_lifted(physics) else "dropped"

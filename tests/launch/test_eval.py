@@ -99,3 +99,55 @@ def test_scripted_reference_writes_its_table_and_chart(tmp_path):
         [sys.executable, os.path.join(ROOT, "launch", "scripted_reference.py"),
          f"--out={tmp_path}", "--objects=pear"], capture_output=True, text=True, cwd=ROOT)
     assert bad.returncode != 0 and "unknown objects ['pear']" in bad.stderr
+
+
+def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
+    import json
+
+    from synergy_suite.agents import executors
+    from synergy_suite.agents.npg import builder, config as config_lib, teacher, training
+    from synergy_suite.tasks import scripted_policy
+    config = config_lib.TrainConfig(
+        task="relocate_banana", action_space="synergy", seed=2, iterations=1,
+        episodes_per_iteration=2, time_limit=30, executor="local", eval_every=1,
+        eval_episodes=1, demo_episodes=2, teacher="selected")
+    factory = builder.make_env_factory(config)
+    candidate = teacher.candidate_plans(factory())[-1]
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / teacher.FILE_NAME).write_text(json.dumps({"plan": candidate}))
+    training.TrainingLoop(config, str(run), factory, executors.LocalExecutor(factory),
+                          progress=False)  # demonstrations, the clone, its checkpoint
+    report = tmp_path / "outcomes.md"
+    result = _run(f"--teacher_of={run}", f"--checkpoint={run}", "--episodes=2",
+                  f"--report={report}")
+    assert result.returncode == 0, result.stderr
+    lines = [l for l in result.stdout.splitlines() if "episodes 2" in l]
+    assert len(lines) == 2 and f"policy={run}" in lines[0]
+    assert f"teacher=selected  run={run}" in lines[1]
+    # The teacher line is the chosen plan's own score, on the run's environment.
+    env = factory(seed=0)
+    expected = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(
+        env, teacher.plan_from(candidate)), episodes=2, progress=False)
+    assert lines[1].endswith(expected.summary())
+    rows = report.read_text().splitlines()
+    assert rows[0].startswith("| task | policy | episodes | success % | return | no_lift |")
+    assert len(rows) == 4 and rows[3].startswith(f"| relocate_banana | teacher=selected")
+    counts = [int(c) for c in rows[3].strip("| ").split(" | ")[5:]]
+    assert sum(counts) == 2 - expected.successes.sum()
+
+    (run / teacher.FILE_NAME).unlink()
+    missing = _run(f"--teacher_of={run}", "--episodes=1")
+    assert missing.returncode != 0 and "holds no teacher.json" in missing.stderr
+    assert "Traceback" not in missing.stderr
+
+
+def test_outcome_counts_cover_every_episode():
+    env = tasks.load("relocate_apple", seed=1, time_limit=10)
+    result = evaluation.evaluate(env, evaluation.random_policy(env.action_spec(), seed=1),
+                                 episodes=3, progress=False)
+    counts = result.outcome_counts()
+    assert list(counts) == ["success", "no_lift", "dropped", "missed_target",
+                            "brief_at_target"]
+    assert sum(counts.values()) == 3 and counts["no_lift"] == 3  # 10 random steps lift nothing
+    assert "outcomes success 0 no_lift 3" in result.summary()

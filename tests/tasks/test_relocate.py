@@ -147,6 +147,37 @@ def test_success_counter(steps_at_target, success):
     assert task.episode_success is success
 
 
+_AWAY = (-0.12, 0.25, 0.3)  # above the table, 0.25 m from the target
+
+
+@pytest.mark.parametrize("at_target, held_away, outcome", [
+    (0, 0, "no_lift"),  # never touched: it rests on the table
+    (0, 1, "dropped"),  # lifted once, then falls to the table
+    (0, 40, "missed_target"),  # held up all episode, never at the target
+    (5, 1, "brief_at_target"),  # 5 steps at the target, then lost
+    (40, 0, "success"),
+])
+def test_episode_outcome_names_the_stage_that_failed(at_target, held_away, outcome):
+    env = tasks.load("relocate_camera", seed=2, time_limit=40)
+    env.reset()
+    physics, task = env.physics, env.task
+    hold = hold_action(env)
+    physics.bind(task.target_site).pos = (0.1, 0.2, 0.3)
+    physics.forward()
+    for step in range(40):
+        if step < at_target:
+            place_object(env, (0.1, 0.2, 0.3))
+        elif step < at_target + held_away:
+            place_object(env, _AWAY)
+        timestep = env.step(hold)
+    assert timestep.last()
+    assert task.episode_outcome(physics) == outcome
+    resting = task.prop.get_pose(physics)[0][2] < task.lift_threshold
+    assert resting == (outcome in ("no_lift", "dropped", "brief_at_target"))
+    env.reset()  # a new episode forgets the lift
+    assert task.episode_outcome(physics) == "no_lift"
+
+
 def test_initial_states_free_of_penetration(task_env):
     _, env = task_env
     task = env.task
