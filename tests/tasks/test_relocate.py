@@ -124,18 +124,26 @@ def test_time_fraction_is_observed_only_on_request():
     assert seen == [0.0, 0.25, 0.5, 0.75, 1.0]
 
 
-@pytest.mark.parametrize("steps_at_target, success", [(25, False), (26, True)])
-def test_success_counter(steps_at_target, success):
+_TARGET = (0.1, 0.2, 0.3)
+
+
+def _camera_with_target():
+    """(a reset 40-step camera task with its target at _TARGET, the hold action)."""
     env = tasks.load("relocate_camera", seed=2, time_limit=40)
     env.reset()
+    env.physics.bind(env.task.target_site).pos = _TARGET
+    env.physics.forward()
+    return env, hold_action(env)
+
+
+@pytest.mark.parametrize("steps_at_target, success", [(25, False), (26, True)])
+def test_success_counter(steps_at_target, success):
+    env, hold = _camera_with_target()
     physics, task = env.physics, env.task
-    hold = hold_action(env)
-    physics.bind(task.target_site).pos = (0.1, 0.2, 0.3)
-    physics.forward()
     flags = []
     for step in range(40):
         if step < steps_at_target:
-            place_object(env, (0.1, 0.2, 0.3))
+            place_object(env, _TARGET)
         elif step == steps_at_target:
             place_object(env, (0.1, -0.1, 0.5))  # far from the target, falling
         timestep = env.step(hold)
@@ -158,15 +166,11 @@ _AWAY = (-0.12, 0.25, 0.3)  # above the table, 0.25 m from the target
     (40, 0, "success"),
 ])
 def test_episode_outcome_names_the_stage_that_failed(at_target, held_away, outcome):
-    env = tasks.load("relocate_camera", seed=2, time_limit=40)
-    env.reset()
+    env, hold = _camera_with_target()
     physics, task = env.physics, env.task
-    hold = hold_action(env)
-    physics.bind(task.target_site).pos = (0.1, 0.2, 0.3)
-    physics.forward()
     for step in range(40):
         if step < at_target:
-            place_object(env, (0.1, 0.2, 0.3))
+            place_object(env, _TARGET)
         elif step < at_target + held_away:
             place_object(env, _AWAY)
         timestep = env.step(hold)
