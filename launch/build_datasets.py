@@ -30,12 +30,10 @@ _FIGURES = flags.DEFINE_bool("figures", True, "Render OUT/grasps.png (needs offs
 
 
 def parse_objects(value: str):
-    names = objects.NAMES if value == "all" else tuple(n.strip() for n in value.split(",") if n)
-    unknown = [n for n in names if n not in objects.NAMES]
-    if unknown or not names:
-        raise app.UsageError(f"unknown objects {unknown}; use 'all' or some of "
-                             f"{', '.join(objects.NAMES)}")
-    return names
+    try:
+        return objects.parse_names(value)
+    except ValueError as e:
+        raise app.UsageError(str(e)) from e
 
 
 def main(argv):

@@ -40,16 +40,18 @@ _LR = flags.DEFINE_float("learning_rate", 1e-3, "Peak CNF learning rate.")
 _REG_ITERATIONS = flags.DEFINE_integer("regressor_iterations", 3000, "Regressor steps.")
 _EVAL_CLOUDS = flags.DEFINE_integer("eval_clouds", 8, "Test clouds per evaluation.")
 _EVAL_POINTS = flags.DEFINE_integer("eval_points", 1024, "Points per cloud for CD/EMD.")
+_REG_TARGET = flags.DEFINE_enum(
+    "regressor_target", "joint_angles", list(datasets.HAPTIC_TARGETS),
+    "What R(z) and the eigengrasps learn: the grasps' held joint angles (the paper) or "
+    "the finger commands that held them (the servo targets; they hold heavy objects).")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed.")
 _EXPORT = flags.DEFINE_bool("export_pretrained", False, "Copy the z=4 bundles into "
                             "synergy_suite/models/pretrained/.")
 
 
 def config_from_flags() -> build.BuildConfig:
-    names = objects.NAMES if _OBJECTS.value == "all" else tuple(
-        n.strip() for n in _OBJECTS.value.split(",") if n.strip())
     try:
-        objects.check_names(names)
+        names = objects.parse_names(_OBJECTS.value)
     except ValueError as e:
         raise app.UsageError(str(e)) from e
     try:
@@ -74,7 +76,7 @@ def config_from_flags() -> build.BuildConfig:
         cnf=cnf_config, regressor=training.RegressorTrainConfig(
             iterations=_REG_ITERATIONS.value, seed=_SEED.value),
         regressor_z_dims=regressor_z, eval_clouds=_EVAL_CLOUDS.value,
-        eval_points=_EVAL_POINTS.value)
+        eval_points=_EVAL_POINTS.value, regressor_target=_REG_TARGET.value)
 
 
 def main(argv):
@@ -85,7 +87,10 @@ def main(argv):
     results = {}
     for name in config.objects:
         t0 = time.time()
-        results[name] = build.build_object(config, name)
+        try:
+            results[name] = build.build_object(config, name)
+        except build.WorkdirMismatch as e:
+            raise app.UsageError(str(e)) from e
         results[name]["seconds"] = time.time() - t0
     wall = time.time() - start
 

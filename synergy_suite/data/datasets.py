@@ -2,7 +2,8 @@
 
 Contact-map dataset (paper 2.2.2): contact point clouds of one object, split
 train/test. Haptic-map dataset (2.3.1): pairs of (contact cloud h', 22 finger
-joint angles u') with the id of the grasp each pair came from. Both are .npz
+joint angles u') with the id of the grasp each pair came from and the 22
+finger commands that held that grasp (the regressor may learn either). Both are .npz
 files without pickles, carrying a format version, their kind, the object name
 and (haptic) the joint order; `load` checks all of it and never writes.
 """
@@ -16,8 +17,9 @@ import numpy as np
 from synergy_suite import fileio
 from synergy_suite.tasks.adroit import FINGER_JOINTS
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: haptic finger_commands
 KINDS = ("contact_map", "haptic_map")
+HAPTIC_TARGETS = ("joint_angles", "finger_commands")  # per pair, (22,) each
 
 
 class DatasetError(ValueError):
@@ -32,6 +34,7 @@ class Dataset:
     is_test: np.ndarray  # (n,) bool
     joint_angles: Optional[np.ndarray] = None  # (n, 22) float32, haptic only
     grasp_ids: Optional[np.ndarray] = None  # (n,) int64, haptic only
+    finger_commands: Optional[np.ndarray] = None  # (n, 22) float32, haptic only
     joint_names: tuple = FINGER_JOINTS
 
     def split(self, test: bool):
@@ -40,7 +43,8 @@ class Dataset:
         pick = lambda x: None if x is None else x[mask]
         return dataclasses.replace(self, points=self.points[mask], is_test=self.is_test[mask],
                                    joint_angles=pick(self.joint_angles),
-                                   grasp_ids=pick(self.grasp_ids))
+                                   grasp_ids=pick(self.grasp_ids),
+                                   finger_commands=pick(self.finger_commands))
 
     def validate(self, source: str = "<dataset>"):
         def fail(message):
@@ -56,12 +60,15 @@ class Dataset:
         if self.is_test.shape != (p.shape[0],) or self.is_test.dtype != np.bool_:
             fail(f"is_test must be bool of shape ({p.shape[0]},)")
         if self.kind == "haptic_map":
-            u, g = self.joint_angles, self.grasp_ids
-            if u is None or u.shape != (p.shape[0], len(FINGER_JOINTS)) or u.dtype != np.float32:
-                fail(f"joint_angles must be float32 of shape ({p.shape[0]}, "
-                     f"{len(FINGER_JOINTS)})")
-            if not np.isfinite(u).all():
-                fail("joint_angles has non-finite values")
+            g = self.grasp_ids
+            for field in HAPTIC_TARGETS:
+                u = getattr(self, field)
+                if (u is None or u.shape != (p.shape[0], len(FINGER_JOINTS))
+                        or u.dtype != np.float32):
+                    fail(f"{field} must be float32 of shape ({p.shape[0]}, "
+                         f"{len(FINGER_JOINTS)})")
+                if not np.isfinite(u).all():
+                    fail(f"{field} has non-finite values")
             if g is None or g.shape != (p.shape[0],) or g.dtype != np.int64:
                 fail(f"grasp_ids must be int64 of shape ({p.shape[0]},)")
             if tuple(self.joint_names) != FINGER_JOINTS:
@@ -77,6 +84,7 @@ def save(path, dataset: Dataset):
                   is_test=dataset.is_test)
     if dataset.kind == "haptic_map":
         arrays.update(joint_angles=dataset.joint_angles, grasp_ids=dataset.grasp_ids,
+                      finger_commands=dataset.finger_commands,
                       joint_names=np.array(dataset.joint_names))
     with fileio.atomic_output(path) as tmp:
         with open(tmp, "wb") as f:
@@ -104,6 +112,7 @@ def load(path, kind: Optional[str] = None, object_name: Optional[str] = None) ->
         kind=str(contents["kind"]), object_name=str(contents["object_name"]),
         points=contents["points"], is_test=contents["is_test"],
         joint_angles=contents.get("joint_angles"), grasp_ids=contents.get("grasp_ids"),
+        finger_commands=contents.get("finger_commands"),
         joint_names=tuple(str(n) for n in contents.get("joint_names", FINGER_JOINTS)))
     dataset.validate(path)
     if kind is not None and dataset.kind != kind:

@@ -8,7 +8,7 @@ from synergy_suite.data import grasps, synthesis
 def render_grasps(object_name: str, seeds, size: int = 240):
     """Offscreen renders of the closed hand (before the lift) for each grasp seed."""
     from dm_control.mujoco import engine
-    env, mesh = synthesis._environment(object_name)
+    env, mesh = synthesis.attempt_environment(object_name)
     sampler = grasps.sampler_for(object_name)
     images = []
 

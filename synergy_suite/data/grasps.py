@@ -12,7 +12,9 @@ One attempt (deterministic for its seed):
 4. the arm lifts, holds and shakes; the grasp is kept only if the object stays
    lifted and in the hand.
 A kept grasp records its 22 finger joint angles (after closing, before the
-lift), the hand-object contact points and a per-vertex contact map: on a
+lift), the 22 finger commands that held it (the servos' targets lead the
+angles by the squeeze: commanding the angles alone drops most camera grasps),
+the hand-object contact points and a per-vertex contact map: on a
 densified object mesh, c = 1 - 2 (sigmoid(k d) - 0.5) of the distance d from each
 vertex to the hand's collision capsules and boxes (k = 150 / m: contact fades
 within about 1-2 cm, like a thermal print).
@@ -25,6 +27,7 @@ import numpy as np
 import trimesh
 
 from synergy_suite.tasks import adroit, scripted
+from synergy_suite.tasks.action_spaces import ARM_AND_WRIST
 
 CONTACT_SHARPNESS = 150.0  # 1/m
 MESH_EDGE = 0.004  # m, densified object mesh for contact maps
@@ -87,6 +90,7 @@ def sampler_for(object_name: str) -> GraspSampler:
 class GraspRecord:
     seed: int
     joint_angles: np.ndarray  # (22,) finger joints, adroit.FINGER_JOINTS order
+    finger_commands: np.ndarray  # (22,) finger actuator targets held while lifting, same order
     contact_points: np.ndarray  # (k, 3) object frame
     contact_map: np.ndarray  # (V,) per vertex of the object's densified mesh
     precision: bool
@@ -146,13 +150,22 @@ def _touch(physics, hand):
     return np.asarray(physics.bind(hand.touch_sensors).sensordata)
 
 
+HOLD_WITH = ("commands", "angles")
+
+
 def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
             mesh: Optional[trimesh.Trimesh] = None,
-            observer: Optional[Callable] = None) -> Optional[GraspRecord]:
+            observer: Optional[Callable] = None,
+            hold_with: str = "commands") -> Optional[GraspRecord]:
     """One grasp attempt on `env` (a relocate environment); the record if it held.
 
     `observer(physics)`, if given, sees the closed hand before the lift (to render it).
+    `hold_with="angles"` asks what a regressor of the joint angles could hold at
+    best: before the lift the fingers are commanded to the angles they reached,
+    with no squeeze, for 20 steps.
     """
+    if hold_with not in HOLD_WITH:
+        raise ValueError(f"hold_with must be one of {HOLD_WITH}, got {hold_with!r}")
     rng = np.random.default_rng(seed)
     params = sampler.sample(rng)
     physics, task = env.physics, env.task
@@ -213,6 +226,7 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
         scripted.step(env, control)
     finger_joints = physics.bind(hand.joints[8:])
     joint_angles = np.array(finger_joints.qpos, np.float64)
+    finger_commands = control[ARM_AND_WRIST:].copy()  # the lift moves only the arm
     contact_points = _contact_points(physics, hand, prop)
     if len(contact_points) < 2:
         return None
@@ -223,6 +237,10 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     geometry = hand_geometry(physics, hand)
     if observer is not None:
         observer(physics)
+    if hold_with == "angles":
+        control[ARM_AND_WRIST:] = joint_angles
+        for _ in range(20):
+            scripted.step(env, control)
     if not _lift_and_shake(env, control, start):
         return None
     if mesh is None:
@@ -231,7 +249,8 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     world = mesh.vertices @ rotation.T + position
     contact_map = contact_values(hand_distance(geometry, world))
     local_contacts = (contact_points - position) @ rotation
-    return GraspRecord(seed=seed, joint_angles=joint_angles, contact_points=local_contacts,
+    return GraspRecord(seed=seed, joint_angles=joint_angles, finger_commands=finger_commands,
+                       contact_points=local_contacts,
                        contact_map=contact_map, precision=params["precision"])
 
 

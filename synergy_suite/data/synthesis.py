@@ -32,7 +32,7 @@ from synergy_suite import fileio
 from synergy_suite.data import contactdb, datasets, grasps
 from synergy_suite.tasks import objects
 
-CHUNK_FORMAT_VERSION = 1
+CHUNK_FORMAT_VERSION = 2  # 2: finger commands
 
 
 class GenerationError(RuntimeError):
@@ -77,7 +77,7 @@ def chunk_path(out, object_name: str, chunk: int) -> pathlib.Path:
 
 
 @functools.lru_cache(maxsize=None)
-def _environment(object_name: str):
+def attempt_environment(object_name: str):
     """One relocate environment and densified mesh per object per process."""
     from synergy_suite import tasks
     env = tasks.load(f"relocate_{object_name}", seed=0, time_limit=10 ** 6)
@@ -92,7 +92,7 @@ def object_mesh(object_name: str):
 
 def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> dict:
     """Attempts one chunk of seeds and writes its kept grasps; returns its summary."""
-    env, mesh = _environment(object_name)
+    env, mesh = attempt_environment(object_name)
     sampler = grasps.sampler_for(object_name)
     start = time.process_time()
     seeds = [attempt_seed(config, chunk * config.chunk_size + k)
@@ -105,6 +105,7 @@ def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> di
         attempted=np.int64(len(seeds)), cpu_seconds=np.float64(time.process_time() - start),
         seeds=np.array([r.seed for r in kept], np.int64),
         joint_angles=np.array([r.joint_angles for r in kept], np.float32).reshape(-1, 22),
+        finger_commands=np.array([r.finger_commands for r in kept], np.float32).reshape(-1, 22),
         contact_counts=counts,
         contact_points=np.concatenate([r.contact_points for r in kept]).astype(np.float32)
         if kept else np.zeros((0, 3), np.float32),
@@ -127,7 +128,8 @@ def read_chunk(path, config: GenerationConfig, object_name: str) -> dict:
                               "regenerate it") from e
     if int(chunk.get("format_version", -1)) != CHUNK_FORMAT_VERSION:
         raise GenerationError(f"{path}: chunk format {chunk.get('format_version')}, "
-                              f"expected {CHUNK_FORMAT_VERSION}")
+                              f"expected {CHUNK_FORMAT_VERSION}; regenerate into a new "
+                              "output directory")
     if str(chunk["key"]) != config.chunk_key(object_name):
         raise GenerationError(f"{path}: made with other settings (seed, chunk size or "
                               "sampler); use another output directory")
@@ -238,6 +240,7 @@ def kept_grasps(out, object_name: str, config: GenerationConfig) -> dict:
     return dict(
         seeds=np.concatenate([p["seeds"] for p in parts])[:n],
         joint_angles=np.concatenate([p["joint_angles"] for p in parts])[:n],
+        finger_commands=np.concatenate([p["finger_commands"] for p in parts])[:n],
         contact_maps=np.concatenate([p["contact_maps"] for p in parts])[:n],
         precision=np.concatenate([p["precision"] for p in parts])[:n],
         contact_points=contact_points[:n], attempted=attempted, cpu_seconds=cpu)
@@ -309,6 +312,7 @@ def assemble(out, object_name: str, config: GenerationConfig) -> Dict[str, pathl
     haptic_set = datasets.Dataset(
         kind="haptic_map", object_name=object_name, points=np.stack(clouds),
         is_test=test_grasps[ids], joint_angles=grasp_set["joint_angles"][ids],
+        finger_commands=grasp_set["finger_commands"][ids],
         grasp_ids=grasp_set["seeds"][ids])
     paths = dict(contact_map=dataset_path(out, "contact_map", object_name),
                  haptic_map=dataset_path(out, "haptic_map", object_name))

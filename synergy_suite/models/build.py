@@ -39,6 +39,15 @@ class BuildConfig:
     early_iteration: int = 50  # the paper's first Table 1 column
     eval_clouds: int = 8  # test clouds per evaluation
     eval_points: int = 1024  # points per cloud for CD and exact EMD
+    # What R(z) and the eigengrasps learn per grasp: the held joint angles (the
+    # paper's natural pose) or the finger commands that held the grasp (the
+    # position servos' targets, which lead the angles by the squeeze).
+    regressor_target: str = "joint_angles"
+
+    def __post_init__(self):
+        if self.regressor_target not in datasets.HAPTIC_TARGETS:
+            raise ValueError(f"unknown regressor target {self.regressor_target!r}; known: "
+                             f"{', '.join(datasets.HAPTIC_TARGETS)}")
 
 
 def normalization(train_points: np.ndarray):
@@ -122,24 +131,26 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
     folder = pathlib.Path(config.workdir) / object_name / f"z{z_dim}"
     row = _read_json(folder / "regressor.json")
     if row is not None:
+        _check_target(row, config, folder)
         return row
     center, scale = norm
     start = time.perf_counter()
     encoder_vars = training.encoder_variables(state)
     z = training.encode(encoder_vars, (haptic.points - center) / scale, z_dim)
     train, test = ~haptic.is_test, haptic.is_test
-    joint_mean = haptic.joint_angles[train].mean(axis=0)
-    joint_std = np.maximum(haptic.joint_angles[train].std(axis=0), 1e-3)
-    targets = (haptic.joint_angles - joint_mean) / joint_std
+    labels = getattr(haptic, config.regressor_target)
+    joint_mean = labels[train].mean(axis=0)
+    joint_std = np.maximum(labels[train].std(axis=0), 1e-3)
+    targets = (labels - joint_mean) / joint_std
     variables, losses = training.train_regressor(
         z[train], targets[train], config.regressor, progress=progress,
         description=f"{object_name} R(z) z={z_dim}")
     predicted = training.predict(variables, z[test]) * joint_std + joint_mean
     ranges = finger_joint_ranges()
-    errors = regressor.per_joint_error_percent(predicted, haptic.joint_angles[test], ranges)
-    mse = float(np.mean((predicted - haptic.joint_angles[test]) ** 2))
-    eigengrasps = pca.JointPCA.fit(haptic.joint_angles[train], components=4)
-    coefficients = eigengrasps.encode(haptic.joint_angles[train])
+    errors = regressor.per_joint_error_percent(predicted, labels[test], ranges)
+    mse = float(np.mean((predicted - labels[test]) ** 2))
+    eigengrasps = pca.JointPCA.fit(labels[train], components=4)
+    coefficients = eigengrasps.encode(labels[train])
     bundle = synergy.SynergyBundle(
         eigengrasps=eigengrasps, eigengrasp_low=coefficients.min(axis=0),
         eigengrasp_high=coefficients.max(axis=0),
@@ -148,9 +159,11 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
         z_low=z[train].min(axis=0), z_high=z[train].max(axis=0), joint_mean=joint_mean,
         joint_std=joint_std, info=dict(objective=config.cnf.objective,
                                        cnf_iterations=config.cnf.iterations,
-                                       regressor_iterations=config.regressor.iterations))
+                                       regressor_iterations=config.regressor.iterations,
+                                       regressor_target=config.regressor_target))
     synergy.save(folder / "bundle", bundle)
-    row = dict(object=object_name, z_dim=z_dim, per_joint_error_percent=errors.tolist(),
+    row = dict(object=object_name, z_dim=z_dim, target=config.regressor_target,
+               per_joint_error_percent=errors.tolist(),
                worst_joint=adroit.FINGER_JOINTS[int(np.argmax(errors))],
                worst_error_percent=float(errors.max()), mse=mse,
                train_mse_normalized=float(np.mean(losses[-50:])),
@@ -159,6 +172,17 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
                seconds=time.perf_counter() - start)
     _write_json(folder / "regressor.json", row)
     return row
+
+
+class WorkdirMismatch(ValueError):
+    """A workdir whose finished pieces were built with other settings."""
+
+
+def _check_target(row, config: BuildConfig, folder):
+    found = row.get("target", "joint_angles")  # rows before the choice learned angles
+    if found != config.regressor_target:
+        raise WorkdirMismatch(f"{folder}: its regressor learned {found}, this build asks for "
+                         f"{config.regressor_target}; use another workdir")
 
 
 def build_object(config: BuildConfig, object_name: str, progress=True) -> Dict[str, list]:
@@ -170,6 +194,8 @@ def build_object(config: BuildConfig, object_name: str, progress=True) -> Dict[s
         folder = pathlib.Path(config.workdir) / object_name / f"z{z_dim}"
         finished = _read_json(folder / "cnf.json")
         regressed = _read_json(folder / "regressor.json")
+        if regressed:
+            _check_target(regressed, config, folder)
         if finished and (regressed or z_dim not in config.regressor_z_dims):
             out["cnf"].append(finished)  # all done by an earlier run: nothing to load
             if regressed:

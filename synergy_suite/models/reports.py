@@ -47,7 +47,9 @@ def table1_markdown(cnf_rows: List[dict], pca_rows: List[dict]) -> str:
 
 def regressor_markdown(rows: List[dict]) -> str:
     header = "| joint | " + " | ".join(f"{r['object']} z={r['z_dim']}" for r in rows) + " |"
-    lines = ["Regressor test error per joint, % of the joint's range (paper: < 5 % each).",
+    targets = sorted({r.get("target", "joint_angles") for r in rows})
+    lines = [f"Regressor test error per joint, % of the joint's range (paper: < 5 % each); "
+             f"R(z) learned the grasps' {' and '.join(t.replace('_', ' ') for t in targets)}.",
              "", header, "|---" * (len(rows) + 1) + "|"]
     for j, name in enumerate(adroit.FINGER_JOINTS):
         lines.append(f"| {name} | " + " | ".join(

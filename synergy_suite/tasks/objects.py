@@ -154,6 +154,15 @@ def check_names(names) -> tuple:
     return tuple(names)
 
 
+def parse_names(value: str) -> tuple:
+    """A flag value, 'all' or a comma list of objects, as checked names."""
+    names = NAMES if value.strip() == "all" else tuple(
+        n.strip() for n in value.split(",") if n.strip())
+    if not names:
+        raise ValueError(f"no objects given; use 'all' or some of {', '.join(NAMES)}")
+    return check_names(names)
+
+
 def make(name: str) -> props.MeshProp:
     """A fresh prop of one of the paper's six objects."""
     if name not in _BUILDERS:

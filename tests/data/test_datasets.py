@@ -12,6 +12,7 @@ def _haptic(n=10, points=16, seed=0):
         points=rng.normal(size=(n, points, 3)).astype(np.float32),
         is_test=datasets.split_mask(n, 0.2, rng),
         joint_angles=rng.uniform(0, 1.5, size=(n, 22)).astype(np.float32),
+        finger_commands=rng.uniform(0, 1.5, size=(n, 22)).astype(np.float32),
         grasp_ids=np.arange(n, dtype=np.int64) // 3)
 
 
@@ -22,7 +23,10 @@ def test_round_trip_and_split(tmp_path):
     loaded = datasets.load(path, kind="haptic_map", object_name="apple")
     np.testing.assert_array_equal(loaded.points, original.points)
     np.testing.assert_array_equal(loaded.joint_angles, original.joint_angles)
+    np.testing.assert_array_equal(loaded.finger_commands, original.finger_commands)
     np.testing.assert_array_equal(loaded.grasp_ids, original.grasp_ids)
+    np.testing.assert_array_equal(loaded.split(test=True).finger_commands,
+                                  original.finger_commands[original.is_test])
     assert loaded.joint_names == FINGER_JOINTS
     assert loaded.is_test.sum() == 2 and len(loaded.split(test=False).points) == 8
     contact = datasets.Dataset("contact_map", "apple", original.points, original.is_test)
@@ -46,6 +50,8 @@ def test_load_checks_kind_object_and_never_writes(tmp_path):
     ("points", np.full((10, 16, 3), np.nan, np.float32), "non-finite"),
     ("joint_angles", np.zeros((10, 21), np.float32), r"joint_angles must be float32 of shape"),
     ("joint_angles", np.zeros((10, 22), np.float64), r"joint_angles must be float32"),
+    ("finger_commands", None, r"finger_commands must be float32 of shape"),
+    ("finger_commands", np.full((10, 22), np.inf, np.float32), "finger_commands has non-finite"),
     ("joint_names", tuple(reversed(FINGER_JOINTS)), "joint order"),
     ("grasp_ids", np.zeros(10, np.int32), "grasp_ids must be int64"),
 ])

@@ -39,6 +39,31 @@ def test_some_attempts_hold_and_records_are_well_formed(apple, kept):
         assert len(record.contact_points) >= 2
 
 
+def test_records_keep_the_commands_that_held_the_grasp(apple, kept):
+    env, _ = apple
+    ranges = env.task.hand.control_ranges(env.physics)[8:]
+    for record in kept:
+        assert record.finger_commands.shape == (len(adroit.FINGER_JOINTS),)
+        assert np.all(record.finger_commands >= ranges[:, 0])
+        assert np.all(record.finger_commands <= ranges[:, 1])
+        # The squeeze: the servos of the closing fingers aim past where they stopped.
+        flexion = [adroit.FINGER_JOINTS.index(f"{f}J2") for f in ("FF", "MF")]
+        assert np.all(record.finger_commands[flexion] > record.joint_angles[flexion] + 0.1)
+
+
+def test_holding_with_the_angles_replays_the_same_grasp(apple, kept):
+    env, mesh = apple
+    sampler = grasps.sampler_for("apple")
+    with pytest.raises(ValueError, match="hold_with must be one of"):
+        grasps.attempt(env, kept[0].seed, sampler, mesh=mesh, hold_with="squeeze")
+    # Up to the lift the attempt is the same, so a grasp that still holds records
+    # the same angles and commands.
+    again = grasps.attempt(env, kept[0].seed, sampler, mesh=mesh, hold_with="angles")
+    if again is not None:
+        np.testing.assert_array_equal(again.joint_angles, kept[0].joint_angles)
+        np.testing.assert_array_equal(again.finger_commands, kept[0].finger_commands)
+
+
 def test_contact_map_is_high_where_the_hand_touches(kept, apple):
     _, mesh = apple
     record = kept[0]
@@ -55,6 +80,7 @@ def test_an_attempt_is_deterministic_for_its_seed(apple, kept):
     sampler = grasps.sampler_for("apple")
     again = grasps.attempt(env, kept[0].seed, sampler, mesh=mesh)
     np.testing.assert_array_equal(again.joint_angles, kept[0].joint_angles)
+    np.testing.assert_array_equal(again.finger_commands, kept[0].finger_commands)
     np.testing.assert_array_equal(again.contact_map, kept[0].contact_map)
 
 

@@ -67,6 +67,19 @@ def test_corrupt_or_foreign_chunks_are_refused(built, tmp_path):
     assert path.read_bytes() == b"not a chunk"  # left for the user to inspect
 
 
+def test_chunks_of_an_older_format_are_refused(built, tmp_path):
+    out, _ = built
+    import shutil
+    shutil.copytree(out / "grasps", tmp_path / "grasps")
+    path = tmp_path / "grasps" / "apple" / "chunk_00000.npz"
+    with np.load(path) as data:
+        old = {k: data[k] for k in data.files if k != "finger_commands"}
+    old["format_version"] = np.int64(1)  # before the chunks kept the finger commands
+    np.savez(path, **old)
+    with pytest.raises(synthesis.GenerationError, match="chunk format 1, expected 2"):
+        synthesis.kept_grasps(tmp_path, "apple", CONFIG)
+
+
 def test_datasets_have_the_schema_sizes_and_splits(built):
     out, _ = built
     contact = datasets.load(synthesis.dataset_path(out, "contact_map", "apple"),
@@ -92,6 +105,7 @@ def test_unrotated_haptic_clouds_lie_in_the_high_contact_region(built):
     nearest = np.argmin(np.linalg.norm(mesh.vertices[None] - cloud[:50, None], axis=2), axis=1)
     assert np.median(contact_map[nearest] / contact_map.max()) > 0.6
     np.testing.assert_allclose(haptic.joint_angles[first], grasp_set["joint_angles"][0])
+    np.testing.assert_allclose(haptic.finger_commands[first], grasp_set["finger_commands"][0])
 
 
 def test_assembly_is_deterministic(built, tmp_path):

@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from synergy_suite.data import datasets, synthesis
@@ -61,6 +62,26 @@ def test_build_synergy_writes_tables_figures_and_a_bundle_and_resumes(data_dir, 
     second = _run("build_synergy.py", *args)
     assert second.returncode == 0, second.stderr
     assert (tmp_path / "apple" / "z4" / "cnf.json").stat().st_mtime_ns == stamp  # not redone
+
+
+def test_build_synergy_can_regress_the_finger_commands(data_dir, tmp_path):
+    args = [f"--data={data_dir}", "--objects=apple", "--z_dims=4", "--iterations=52",
+            "--batch_clouds=2", "--field_points=32", "--eval_clouds=1", "--eval_points=64",
+            "--regressor_iterations=20"]
+    result = _run("build_synergy.py", f"--workdir={tmp_path}", *args,
+                  "--regressor_target=finger_commands")
+    assert result.returncode == 0, result.stderr
+    assert "R(z) learned the grasps' finger commands" in result.stdout
+    bundle = synergy.load(tmp_path / "apple" / "z4" / "bundle", object_name="apple")
+    assert bundle.info["regressor_target"] == "finger_commands"
+    haptic = datasets.load(synthesis.dataset_path(data_dir, "haptic_map", "apple"))
+    train = ~haptic.is_test
+    np.testing.assert_allclose(bundle.joint_mean, haptic.finger_commands[train].mean(axis=0),
+                               rtol=1e-5, atol=1e-6)
+    # The same workdir cannot switch what its regressor learned.
+    again = _run("build_synergy.py", f"--workdir={tmp_path}", *args)
+    assert again.returncode != 0 and "learned finger_commands" in again.stderr
+    assert "Traceback" not in again.stderr
 
 
 def test_build_synergy_needs_the_datasets(tmp_path):
