@@ -43,7 +43,8 @@ _EVAL_POINTS = flags.DEFINE_integer("eval_points", 1024, "Points per cloud for C
 _REG_TARGET = flags.DEFINE_enum(
     "regressor_target", "joint_angles", list(datasets.HAPTIC_TARGETS),
     "What R(z) and the eigengrasps learn: the grasps' held joint angles (the paper) or "
-    "the finger commands that held them (the servo targets; they hold heavy objects).")
+    "the finger commands that held them (the servo targets, nearly a fist: they broke the "
+    "teachers' grasps in results/finger_commands/).")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed.")
 _EXPORT = flags.DEFINE_bool("export_pretrained", False, "Copy the z=4 bundles into "
                             "synergy_suite/models/pretrained/.")

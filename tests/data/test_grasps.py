@@ -57,11 +57,15 @@ def test_holding_with_the_angles_replays_the_same_grasp(apple, kept):
     with pytest.raises(ValueError, match="hold_with must be one of"):
         grasps.attempt(env, kept[0].seed, sampler, mesh=mesh, hold_with="squeeze")
     # Up to the lift the attempt is the same, so a grasp that still holds records
-    # the same angles and commands.
-    again = grasps.attempt(env, kept[0].seed, sampler, mesh=mesh, hold_with="angles")
-    if again is not None:
-        np.testing.assert_array_equal(again.joint_angles, kept[0].joint_angles)
-        np.testing.assert_array_equal(again.finger_commands, kept[0].finger_commands)
+    # the same angles and commands (21 of 25 apple grasps still hold, results/hold_check.md).
+    held = 0
+    for record in kept:
+        again = grasps.attempt(env, record.seed, sampler, mesh=mesh, hold_with="angles")
+        if again is not None:
+            held += 1
+            np.testing.assert_array_equal(again.joint_angles, record.joint_angles)
+            np.testing.assert_array_equal(again.finger_commands, record.finger_commands)
+    assert held >= 1
 
 
 def test_contact_map_is_high_where_the_hand_touches(kept, apple):
