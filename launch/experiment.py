@@ -41,6 +41,8 @@ _DEMOS = flags.DEFINE_integer("demo_episodes", 0, "0: NPG from scratch (the pape
                               "N scripted demonstrations per run in its action space, for "
                               "behaviour cloning and DAPG's augmented gradient.")
 _INIT_LOG_STD = flags.DEFINE_float("init_log_std", 0.0, "Initial policy log-std (mjrl: 0).")
+_MIN_LOG_STD = flags.DEFINE_float("min_log_std", -3.0, "Floor of the policy log-std (mjrl: "
+                                  "-3); at most --init_log_std.")
 _DAGGER_ROUNDS = flags.DEFINE_integer("dagger_rounds", 0, "DAgger rounds after the cloning "
                                       "(needs --demo_episodes).")
 _OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation time_fraction "
@@ -54,17 +56,18 @@ def config_from_flags() -> experiment.ExperimentConfig:
         for space in _SPACES.value:
             action_spaces.check_name(space)
         seeds = tuple(int(s) for s in _SEEDS.value)
+        return experiment.ExperimentConfig(
+            workdir=_WORKDIR.value, objects=tuple(_OBJECTS.value),
+            action_spaces=tuple(_SPACES.value), seeds=seeds, iterations=_ITERATIONS.value,
+            episodes_per_iteration=_EPISODES.value, time_limit=_TIME_LIMIT.value,
+            eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
+            num_actors=_NUM_ACTORS.value, synergy_dir=_SYNERGY_DIR.value,
+            demo_episodes=_DEMOS.value, init_log_std=_INIT_LOG_STD.value,
+            min_log_std=_MIN_LOG_STD.value,
+            dagger_rounds=_DAGGER_ROUNDS.value, observe_time=_OBSERVE_TIME.value,
+            teacher=_TEACHER.value)
     except ValueError as e:
         raise app.UsageError(str(e))
-    return experiment.ExperimentConfig(
-        workdir=_WORKDIR.value, objects=tuple(_OBJECTS.value),
-        action_spaces=tuple(_SPACES.value), seeds=seeds, iterations=_ITERATIONS.value,
-        episodes_per_iteration=_EPISODES.value, time_limit=_TIME_LIMIT.value,
-        eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
-        num_actors=_NUM_ACTORS.value, synergy_dir=_SYNERGY_DIR.value,
-        demo_episodes=_DEMOS.value, init_log_std=_INIT_LOG_STD.value,
-        dagger_rounds=_DAGGER_ROUNDS.value, observe_time=_OBSERVE_TIME.value,
-        teacher=_TEACHER.value)
 
 
 def main(argv):

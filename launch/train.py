@@ -44,6 +44,8 @@ _EVAL_EPISODES = flags.DEFINE_integer("eval_episodes", 100, "Episodes per evalua
 _CHECKPOINT_EVERY = flags.DEFINE_integer("checkpoint_every", 5, "Checkpoint every N.")
 _STEP_SIZE = flags.DEFINE_float("step_size", 0.05, "NPG normalized step size (delta).")
 _INIT_LOG_STD = flags.DEFINE_float("init_log_std", 0.0, "Initial policy log-std (mjrl: 0).")
+_MIN_LOG_STD = flags.DEFINE_float("min_log_std", -3.0, "Floor of the policy log-std (mjrl: "
+                                  "-3); at most --init_log_std.")
 _DEMOS = flags.DEFINE_integer("demo_episodes", 0, "0: from scratch (the paper). N > 0: N "
                               "scripted demonstrations in the action space, for behaviour "
                               "cloning and DAPG's augmented gradient (our extension).")
@@ -71,7 +73,8 @@ def config_from_flags() -> config_lib.TrainConfig:
         dagger_rounds=_DAGGER_ROUNDS.value, dagger_episodes=_DAGGER_EPISODES.value,
         observe_time=_OBSERVE_TIME.value, teacher=_TEACHER.value,
         npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
-                                init_log_std=_INIT_LOG_STD.value))
+                                init_log_std=_INIT_LOG_STD.value,
+                                min_log_std=_MIN_LOG_STD.value))
 
 
 def main(argv):

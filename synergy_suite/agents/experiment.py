@@ -48,9 +48,14 @@ class ExperimentConfig:
     synergy_dir: str = ""
     demo_episodes: int = 0  # > 0: DAPG-style start from scripted demonstrations
     init_log_std: float = config_lib.NPGConfig.init_log_std
+    min_log_std: float = config_lib.NPGConfig.min_log_std
     dagger_rounds: int = 0  # DAgger rounds after the cloning (needs demo_episodes)
     observe_time: bool = False  # the time_fraction observation (off in the paper)
     teacher: str = "default"  # the scripted plan of demonstrations and DAgger labels
+
+    def __post_init__(self):
+        # Bad NPG settings fail here, before any run starts, not at the first run.
+        config_lib.NPGConfig(init_log_std=self.init_log_std, min_log_std=self.min_log_std)
 
     @property
     def steps_per_run(self) -> int:
@@ -72,7 +77,8 @@ class ExperimentConfig:
             num_actors=self.num_actors, executor=self.executor, eval_every=self.eval_every,
             eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
             dagger_rounds=self.dagger_rounds, observe_time=self.observe_time,
-            teacher=self.teacher, npg=config_lib.NPGConfig(init_log_std=self.init_log_std))
+            teacher=self.teacher, npg=config_lib.NPGConfig(init_log_std=self.init_log_std,
+                                     min_log_std=self.min_log_std))
 
     def run_dir(self, object_name, action_space, seed) -> str:
         return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
@@ -138,6 +144,8 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
                 f"(behaviour cloning"
                 + (f", {config.dagger_rounds} DAgger rounds" if config.dagger_rounds else "")
                 + f" + DAPG's augmented gradient, initial log-std {config.init_log_std}"
+                + (f", log-std floor {config.min_log_std}"
+                   if config.min_log_std != config_lib.NPGConfig.min_log_std else "")
                 + (", time observed" if config.observe_time else "")
                 + (f", teacher {config.teacher} (grasp trials"
                    + (" and the bin round" if config.teacher in teacher_lib.BINNINGS

@@ -11,6 +11,8 @@ class NPGConfig:
     """The learning algorithm. Defaults follow mjrl's NPG as used by DAPG."""
     policy_hidden: Tuple[int, ...] = (64, 64)  # tanh (the paper)
     init_log_std: float = 0.0
+    # The floor of the log-std (mjrl: -3). A policy started below it would be lifted
+    # to it by the first update, so the init must not lie below the floor.
     min_log_std: float = -3.0
     last_layer_scale: float = 1e-2
     value_hidden: Tuple[int, ...] = (128, 128)  # ReLU, as mjrl's baseline
@@ -37,6 +39,10 @@ class NPGConfig:
     def __post_init__(self):
         if not self.step_size > 0:
             raise ValueError(f"step_size must be positive, got {self.step_size}")
+        if self.init_log_std < self.min_log_std:
+            raise ValueError(f"init_log_std {self.init_log_std} lies below the floor "
+                             f"min_log_std {self.min_log_std}: the first update would lift "
+                             "it there; lower min_log_std too")
         if not 0 < self.discount <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError("discount must be in (0, 1] and gae_lambda in [0, 1]")
         if self.bc_epochs < 1 or self.bc_batch_size < 1 or not self.bc_learning_rate > 0:
