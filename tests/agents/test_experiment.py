@@ -151,3 +151,12 @@ def test_a_reranked_run_s_row_names_the_bin_round_s_best_and_its_trial_rank(tmp_
     assert experiment.teacher_table(config).splitlines()[2] == (
         "| apple | synergy | 0 | grasp_aligned (rank 2 of the trials) | (0, 1, 0, 0) "
         "| 500 | 0 | — | — | — | — |")
+
+
+def test_the_log_std_floor_reaches_every_run_and_a_bad_one_fails_before_any_run():
+    with pytest.raises(ValueError, match="min_log_std"):
+        experiment.ExperimentConfig(init_log_std=-3.5)
+    config = experiment.ExperimentConfig(init_log_std=-3.5, min_log_std=-4.0, demo_episodes=2)
+    npg = config.run_config("apple", "synergy", 0).npg
+    assert (npg.init_log_std, npg.min_log_std) == (-3.5, -4.0)
+    assert "log-std floor -4.0" in experiment.table2(config, [])

@@ -74,15 +74,22 @@ def test_npg_step_has_the_requested_kl_and_improves_the_surrogate():
     assert float(metrics["surrogate_after"]) > float(metrics["surrogate_before"])
 
 
-def test_log_std_floor():
-    config = NPGConfig(step_size=50.0, min_log_std=-0.5)
-    policy = networks.GaussianPolicy(action_dim=1, hidden=(4,))
+@pytest.mark.parametrize("init_log_std,min_log_std", [(0.0, -0.5), (-3.5, -4.0)])
+def test_log_std_floor(init_log_std, min_log_std):
+    config = NPGConfig(step_size=50.0, init_log_std=init_log_std, min_log_std=min_log_std)
+    policy = networks.GaussianPolicy(action_dim=1, hidden=(4,), init_log_std=init_log_std)
     obs = jnp.ones((32, 2))
     params = policy.init(jax.random.PRNGKey(0), obs)
     actions = jnp.zeros((32, 1))  # actions at the mean: shrinking the std pays
     new_params, _ = learning.npg_update(policy, config, params, obs, actions,
                                         jnp.ones(32))
-    assert float(new_params["params"]["log_std"][0]) == pytest.approx(-0.5)
+    assert float(new_params["params"]["log_std"][0]) == pytest.approx(min_log_std)
+
+
+def test_an_initial_log_std_below_the_floor_is_refused():
+    with pytest.raises(ValueError, match="init_log_std -3.5 lies below the floor min_log_std -3"):
+        NPGConfig(init_log_std=-3.5)
+    assert NPGConfig(init_log_std=-3.5, min_log_std=-4.0).min_log_std == -4.0
 
 
 def test_policy_initialization_as_mjrl():

@@ -185,6 +185,9 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     other_seed = subprocess.run(base + ["--iterations=3", "--seed=1"], capture_output=True,
                                 text=True, timeout=600, cwd=ROOT)
     assert other_seed.returncode != 0 and "belongs to a different run" in other_seed.stderr
+    below_floor = subprocess.run(base + ["--iterations=4", "--init_log_std=-3.5"],
+                                 capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert below_floor.returncode != 0 and "min_log_std" in below_floor.stderr
 
     evaluated = subprocess.run(
         [sys.executable, os.path.join(ROOT, "launch", "eval.py"), f"--checkpoint={workdir}",
