@@ -5,6 +5,7 @@
     python launch/eval.py --task=relocate_apple --video=apple.mp4
 
     python launch/eval.py --checkpoint=runs/relocate_apple_joints_seed0/checkpoint.pkl
+    python launch/eval.py --checkpoint=runs/relocate_apple_joints_seed0 --sample_log_std=-2.5
 
     python launch/eval.py --task=all --policy=scripted --action_space=synergy_closure
 
@@ -14,7 +15,8 @@ Policies: `random` (uniform actions), `zero` (the all-zeros action, which
 commands every actuator's mid-range), `home` (holds the start pose; joints
 only), `scripted` (hover, descend, close, carry: what the action space allows
 before any learning, from privileged state; `tasks/scripted_policy.py`); or a
-trained NPG checkpoint (its deterministic mean policy, on its own task); or the
+trained NPG checkpoint (its deterministic mean policy, on its own task, or with
+--sample_log_std its samples at that log-std: what exploration noise costs it); or the
 scripted plan a run's teacher chose (`--teacher_of`: its teacher.json, on the
 run's task and action space). Each line ends with the episodes' outcomes: success,
 or the first stage that failed (no_lift, dropped, missed_target, brief_at_target).
@@ -22,6 +24,7 @@ or the first stage that failed (no_lift, dropped, missed_target, brief_at_target
 
 import os
 
+import numpy as np
 from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
@@ -47,6 +50,9 @@ _CHECKPOINT = flags.DEFINE_list("checkpoint", [], "NPG checkpoint.pkl files (or 
 _TEACHER_OF = flags.DEFINE_list("teacher_of", [], "Training runs' workdirs: evaluates the "
                                 "scripted plan each one's teacher chose (teacher.json; never "
                                 "re-chosen), on the run's task and action space.")
+_SAMPLE_LOG_STD = flags.DEFINE_float(
+    "sample_log_std", None, "Checkpoints: sample their policy with this log-std per action "
+    "(seeded by --seed), as training explores, instead of taking its mean.")
 _REPORT = flags.DEFINE_string("report", None, "Also write every line's result to this "
                               "markdown table (rewritten atomically after each line).")
 
@@ -81,10 +87,17 @@ def _run_config(path):
     return training.config_from_dict(state["config"]), state
 
 
-def _mean_policy(state):
-    """The deterministic mean policy of a checkpoint's state."""
-    policy = acting.NumpyPolicy(state["policy"])
-    return lambda timestep: policy.mean(acting.flatten_observation(timestep.observation))
+def _checkpoint_policy(state, sample_log_std=None, seed=0):
+    """A checkpoint's deterministic mean policy, or its samples at `sample_log_std`."""
+    snapshot = state["policy"]
+    if sample_log_std is None:
+        policy = acting.NumpyPolicy(snapshot)
+        return lambda timestep: policy.mean(acting.flatten_observation(timestep.observation))
+    policy = acting.NumpyPolicy(dict(
+        snapshot, log_std=np.full_like(snapshot["log_std"], sample_log_std)))
+    rng = np.random.default_rng(seed)
+    return lambda timestep: policy.sample(acting.flatten_observation(timestep.observation),
+                                          rng)
 
 
 def _teacher_policy(workdir, config, env_factory, env):
@@ -128,7 +141,10 @@ def _evaluations():
                 env_factory = builder.make_env_factory(config)
                 env = env_factory(seed=_SEED.value)
                 if kind == "policy":
-                    return config.task, f"policy={run}", env, _mean_policy(state)
+                    sampled = _SAMPLE_LOG_STD.value
+                    label = "" if sampled is None else f"  sampled at log-std {sampled:g}"
+                    return (config.task, f"policy={run}{label}", env,
+                            _checkpoint_policy(state, sampled, _SEED.value))
                 workdir = run if os.path.isdir(run) else os.path.dirname(run)
                 return (config.task, f"teacher={config.teacher}  run={run}", env,
                         _teacher_policy(workdir, config, env_factory, env))
@@ -150,6 +166,10 @@ def _evaluations():
 
 def main(argv):
     del argv
+    if _SAMPLE_LOG_STD.value is not None and not _CHECKPOINT.value:
+        raise app.UsageError("--sample_log_std samples a trained policy: give --checkpoint")
+    if _SAMPLE_LOG_STD.value is not None and not np.isfinite(_SAMPLE_LOG_STD.value):
+        raise app.UsageError(f"--sample_log_std must be finite, got {_SAMPLE_LOG_STD.value}")
     jobs, rows = _evaluations(), []
     for label, make in jobs:
         task, description, env, policy = make()

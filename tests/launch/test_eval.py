@@ -136,6 +136,17 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     counts = [int(c) for c in rows[3].strip("| ").split(" | ")[5:]]
     assert sum(counts) == 2 - expected.successes.sum()
 
+    # Sampled: a vanishing log-std acts as the mean does, a wide one does not.
+    mean_line = lines[0].split(f"policy={run}")[1]
+    for log_std, same in ((-30.0, True), (1.0, False)):
+        sampled = _run(f"--checkpoint={run}", "--episodes=2", f"--sample_log_std={log_std}")
+        assert sampled.returncode == 0, sampled.stderr
+        line = next(l for l in sampled.stdout.splitlines() if "episodes 2" in l)
+        assert f"sampled at log-std {log_std:g}" in line
+        assert (line.split(f"log-std {log_std:g}")[1] == mean_line) == same, (line, mean_line)
+    no_checkpoint = _run("--task=relocate_apple", "--sample_log_std=-2", "--episodes=1")
+    assert no_checkpoint.returncode != 0 and "give --checkpoint" in no_checkpoint.stderr
+
     (run / teacher.FILE_NAME).unlink()
     missing = _run(f"--teacher_of={run}", "--episodes=1")
     assert missing.returncode != 0 and "holds no teacher.json" in missing.stderr
