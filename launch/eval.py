@@ -10,6 +10,7 @@
     python launch/eval.py --task=all --policy=scripted --action_space=synergy_closure
 
     python launch/eval.py --checkpoint=RUN_A,RUN_B --teacher_of=RUN_A,RUN_B --report=out.md
+    python launch/eval.py --checkpoint=RUN_A --teacher_of=RUN_A --pose_plot=poses.png
 
 Policies: `random` (uniform actions), `zero` (the all-zeros action, which
 commands every actuator's mid-range), `home` (holds the start pose; joints
@@ -20,6 +21,8 @@ trained NPG checkpoint (its deterministic mean policy, on its own task, or with
 scripted plan a run's teacher chose (`--teacher_of`: its teacher.json, on the
 run's task and action space). Each line ends with the episodes' outcomes: success,
 or the first stage that failed (no_lift, dropped, missed_target, brief_at_target).
+--report and --pose_plot also split each line's success by where the object started
+(how far forward, how far the hand must turn to lay it across the fingers).
 """
 
 import os
@@ -54,7 +57,11 @@ _SAMPLE_LOG_STD = flags.DEFINE_float(
     "sample_log_std", None, "Checkpoints: sample their policy with this log-std per action "
     "(seeded by --seed), as training explores, instead of taking its mean.")
 _REPORT = flags.DEFINE_string("report", None, "Also write every line's result to this "
-                              "markdown table (rewritten atomically after each line).")
+                              "markdown file (rewritten atomically after each line): its "
+                              "outcomes, then its success by the object's initial pose.")
+_POSE_PLOT = flags.DEFINE_string("pose_plot", None, "Also plot every line's success by the "
+                                 "object's initial pose (how far forward it starts, how far "
+                                 "the hand must turn to it) to this PNG.")
 
 
 def _policy(name, env, seed):
@@ -182,7 +189,11 @@ def main(argv):
             print(f"video: {video}")
         rows.append((task, description, result))
         if _REPORT.value:
-            atomic_write(_REPORT.value, evaluation.report_table(rows).encode())
+            atomic_write(_REPORT.value, (
+                evaluation.report_table(rows) + "\nSuccess % (episodes) by the object's "
+                "initial pose:\n\n" + evaluation.pose_table(rows)).encode())
+        if _POSE_PLOT.value:
+            evaluation.plot_success_by_pose(rows, _POSE_PLOT.value)
 
 
 if __name__ == "__main__":

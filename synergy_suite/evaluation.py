@@ -23,6 +23,9 @@ class EvalResult:
     successes: np.ndarray  # bool, one per episode
     goal_steps: np.ndarray  # steps per episode within success_distance of the target
     outcomes: np.ndarray  # str, one per episode: the task's episode_outcome (relocate.OUTCOMES)
+    # (episodes, 3): the object's x, y (m) and yaw (rad) after each reset: where it
+    # started, to tell which poses a policy fails at (success_by_pose).
+    initial_poses: np.ndarray
 
     def outcome_counts(self) -> Dict[str, int]:
         """Episodes per outcome, every outcome of relocate.OUTCOMES listed."""
@@ -63,12 +66,13 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
     """Runs `episodes` episodes; renders the first `video_episodes` to an mp4."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
-    returns, successes, goal_steps, outcomes = [], [], [], []
+    returns, successes, goal_steps, outcomes, initial_poses = [], [], [], [], []
     frames: List[np.ndarray] = []
     bar = tqdm(range(episodes), desc="evaluate", unit="ep", disable=not progress)
     for episode in bar:
         record = video_path is not None and episode < video_episodes
         timestep = env.reset()
+        initial_poses.append(_planar_pose(env))
         total = 0.0
         while True:
             if record:
@@ -86,7 +90,104 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
     if video_path is not None:
         write_video(video_path, frames, fps=round(1.0 / env.control_timestep()))
     return EvalResult(np.array(returns), np.array(successes, bool), np.array(goal_steps),
-                      np.array(outcomes, dtype=str))
+                      np.array(outcomes, dtype=str), np.array(initial_poses).reshape(-1, 3))
+
+
+def _planar_pose(env) -> Tuple[float, float, float]:
+    """(x, y, yaw) of the task's object, as the episode starts."""
+    from synergy_suite.tasks import scripted_policy
+    position, quaternion = env.task.prop.get_pose(env.physics)
+    return float(position[0]), float(position[1]), scripted_policy.object_yaw(quaternion)
+
+
+@dataclasses.dataclass(frozen=True)
+class PoseBins:
+    """How success_by_pose splits the episodes: by how far forward the object starts
+    (y, m; the arm stands at -y; DAPG's range is [-0.15, 0.3]) and by how far its long
+    axis (x) is turned from the hand's cross axis (degrees, folded to [0, 90]: the
+    turn the hand must make to lay the object across its fingers)."""
+    forward_edges: Tuple[float, ...] = (-0.15, 0.0, 0.15, 0.3)
+    turn_edges: Tuple[float, ...] = (0.0, 30.0, 60.0, 90.0)
+
+    def __post_init__(self):
+        for name, edges in (("forward_edges", self.forward_edges),
+                            ("turn_edges", self.turn_edges)):
+            if len(edges) < 2 or any(b <= a for a, b in zip(edges, edges[1:])):
+                raise ValueError(f"{name} must be at least 2 increasing values, got {edges}")
+
+
+def hand_turn_degrees(yaw) -> np.ndarray:
+    """How far (degrees, in [0, 90]) the hand must turn from home to lay an object
+    of this yaw across its fingers."""
+    from synergy_suite.tasks import scripted_policy
+    return np.degrees(np.abs(scripted_policy.fold_yaw(yaw)))
+
+
+def success_by_pose(result: EvalResult, bins: PoseBins = PoseBins()
+                    ) -> Dict[str, List[Tuple[str, int, int]]]:
+    """{'forward': ..., 'turn': ...}: per bin (label, episodes, successes). The last
+    bin of each closes at its upper edge; poses outside the edges count nowhere."""
+    factors = {
+        "forward": (result.initial_poses[:, 1], bins.forward_edges, "y {:+.2f}..{:+.2f} m"),
+        "turn": (hand_turn_degrees(result.initial_poses[:, 2]), bins.turn_edges,
+                 "turn {:g}..{:g} deg")}
+    table = {}
+    for factor, (values, edges, label) in factors.items():
+        rows = []
+        for k, (low, high) in enumerate(zip(edges, edges[1:])):
+            last = k == len(edges) - 2
+            inside = (values >= low) & ((values <= high) if last else (values < high))
+            rows.append((label.format(low, high), int(inside.sum()),
+                         int(result.successes[inside].sum())))
+        table[factor] = rows
+    return table
+
+
+def pose_table(rows: Sequence[Tuple[str, str, EvalResult]],
+               bins: PoseBins = PoseBins()) -> str:
+    """A markdown table of success % (episodes) per pose bin, one row per
+    (task, policy description, result)."""
+    if not rows:
+        raise ValueError("no results to tabulate")
+    header = [label for factor in success_by_pose(rows[0][2], bins).values()
+              for label, _, _ in factor]
+    lines = ["| task | policy | " + " | ".join(header) + " |",
+             "|---|---|" + "---|" * len(header)]
+    for task, description, result in rows:
+        cells = [f"{100 * s / n:.0f} ({n})" if n else "- (0)"
+                 for factor in success_by_pose(result, bins).values() for _, n, s in factor]
+        lines.append(f"| {task} | {description} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_success_by_pose(rows: Sequence[Tuple[str, str, EvalResult]], path: str,
+                         bins: PoseBins = PoseBins()):
+    """A PNG, written atomically: success % per pose bin, one bar per row, the
+    forward distance on the left, the hand's turn on the right."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not rows:
+        raise ValueError("no results to plot")
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    width = 0.8 / len(rows)
+    for axis, factor, title in zip(axes, ("forward", "turn"), (
+            "by how far forward the object starts", "by how far the hand must turn")):
+        for j, (task, description, result) in enumerate(rows):
+            per_bin = success_by_pose(result, bins)[factor]
+            rates = [100 * s / n if n else 0.0 for _, n, s in per_bin]
+            axis.bar(np.arange(len(per_bin)) + (j - (len(rows) - 1) / 2) * width, rates,
+                     width, label=f"{task} {description}"[:70])
+        axis.set_xticks(np.arange(len(per_bin)), [label for label, _, _ in per_bin])
+        axis.set_title(f"success {title}")
+        axis.set_ylim(0, 100)
+    axes[0].set_ylabel("success %")
+    axes[0].legend(fontsize=7, loc="upper right")
+    figure.tight_layout()
+    with atomic_output(path) as tmp:
+        figure.savefig(tmp, dpi=100, format="png")
+    plt.close(figure)
 
 
 def report_table(rows: Sequence[Tuple[str, str, EvalResult]]) -> str:

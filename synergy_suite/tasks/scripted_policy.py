@@ -91,10 +91,16 @@ def object_yaw(quaternion) -> float:
     return float(np.arctan2(rotation[3], rotation[0]))
 
 
+def fold_yaw(yaw):
+    """A yaw (rad) folded to [-pi/2, pi/2): an object turned by pi lies the same way
+    across the fingers."""
+    return (np.asarray(yaw, np.float64) + np.pi / 2) % np.pi - np.pi / 2
+
+
 def grasp_yaw(quaternion) -> float:
     """The hand yaw (rad, in [-pi/2, pi/2)) that lays the object across the fingers
     as the grasp data hold it: object yaw 0 or pi relative to the hand."""
-    return float((object_yaw(quaternion) + np.pi / 2) % np.pi - np.pi / 2)
+    return float(fold_yaw(object_yaw(quaternion)))
 
 
 def most_open_synergy(action_space, grid: int = 5) -> np.ndarray:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from synergy_suite import evaluation, tasks
+from synergy_suite.tasks import scripted_policy
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -56,6 +57,41 @@ def test_home_policy_keeps_the_object_and_scores_minus_distance():
     # Resting object: every step's reward is -|palm - object|, between -1 m and 0.
     assert np.all(result.returns < 0) and np.all(result.returns > -20)
     assert "success 0.0 %" in result.summary()
+    # Each episode's initial pose is where the seeded reset put the object (the
+    # evaluation's first episode is the environment's second reset).
+    assert result.initial_poses.shape == (3, 3)
+    replay = tasks.load("relocate_lightbulb", seed=4, time_limit=20)
+    replay.reset()
+    replay.reset()
+    position, quaternion = replay.task.prop.get_pose(replay.physics)
+    np.testing.assert_allclose(result.initial_poses[0, :2], position[:2])
+    assert np.isclose(result.initial_poses[0, 2], scripted_policy.object_yaw(quaternion))
+    assert np.all((result.initial_poses[:, 1] >= -0.15) & (result.initial_poses[:, 1] <= 0.3))
+
+
+def test_success_by_pose_bins_forward_distance_and_hand_turn():
+    n = 6
+    poses = np.array([[0.0, -0.1, 0.0],  # near, no turn
+                      [0.0, 0.3, np.pi],  # far edge (closes the last bin); turned by pi: none
+                      [0.0, 0.2, np.radians(-100.0)],  # folds to 80 degrees
+                      [0.0, 0.05, np.radians(45.0)],
+                      [0.0, 0.0, np.radians(40.0)],  # lower edges belong to the upper bin
+                      [0.0, 0.5, 0.0]])  # beyond the edges: counted nowhere by forward
+    result = evaluation.EvalResult(
+        returns=np.zeros(n), successes=np.array([1, 1, 0, 1, 0, 0], bool),
+        goal_steps=np.zeros(n), outcomes=np.array(["x"] * n), initial_poses=poses)
+    table = evaluation.success_by_pose(result)
+    assert [(n, s) for _, n, s in table["forward"]] == [(1, 1), (2, 1), (2, 1)]
+    assert [(n, s) for _, n, s in table["turn"]] == [(3, 2), (2, 1), (1, 0)]
+    assert table["turn"][0][0] == "turn 0..30 deg"
+    assert "| 100 (1) | 50 (2) | 50 (2) | 67 (3) | 50 (2) | 0 (1) |" in evaluation.pose_table(
+        [("relocate_apple", "p", result)])
+    np.testing.assert_allclose(evaluation.hand_turn_degrees(np.radians([-170.0, 95.0, 90.0])),
+                               [10.0, 85.0, 90.0])
+    with pytest.raises(ValueError, match="forward_edges must be at least 2 increasing"):
+        evaluation.PoseBins(forward_edges=(0.1, 0.0))
+    with pytest.raises(ValueError, match="no results"):
+        evaluation.pose_table([])
 
 
 def test_random_policy_is_seeded_and_in_bounds():
@@ -106,7 +142,6 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
 
     from synergy_suite.agents import executors
     from synergy_suite.agents.npg import builder, config as config_lib, teacher, training
-    from synergy_suite.tasks import scripted_policy
     config = config_lib.TrainConfig(
         task="relocate_banana", action_space="synergy", seed=2, iterations=1,
         episodes_per_iteration=2, time_limit=30, executor="local", eval_every=1,
@@ -118,9 +153,9 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     (run / teacher.FILE_NAME).write_text(json.dumps({"plan": candidate}))
     training.TrainingLoop(config, str(run), factory, executors.LocalExecutor(factory),
                           progress=False)  # demonstrations, the clone, its checkpoint
-    report = tmp_path / "outcomes.md"
+    report, plot = tmp_path / "outcomes.md", tmp_path / "poses.png"
     result = _run(f"--teacher_of={run}", f"--checkpoint={run}", "--episodes=2",
-                  f"--report={report}")
+                  f"--report={report}", f"--pose_plot={plot}")
     assert result.returncode == 0, result.stderr
     lines = [l for l in result.stdout.splitlines() if "episodes 2" in l]
     assert len(lines) == 2 and f"policy={run}" in lines[0]
@@ -130,11 +165,21 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     expected = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(
         env, teacher.plan_from(candidate)), episodes=2, progress=False)
     assert lines[1].endswith(expected.summary())
-    rows = report.read_text().splitlines()
+    outcomes, heading, poses = report.read_text().strip().split("\n\n")
+    rows = outcomes.splitlines()
     assert rows[0].startswith("| task | policy | episodes | success % | return | no_lift |")
     assert len(rows) == 4 and rows[3].startswith(f"| relocate_banana | teacher=selected")
     counts = [int(c) for c in rows[3].strip("| ").split(" | ")[5:]]
     assert sum(counts) == 2 - expected.successes.sum()
+    # By pose: both episodes in one forward bin and one turn bin, on each line.
+    assert heading.startswith("Success % (episodes) by the object's initial pose")
+    pose_rows = poses.splitlines()
+    assert pose_rows[0].startswith("| task | policy | y -0.15..+0.00 m |") and len(pose_rows) == 4
+    for row in pose_rows[2:]:
+        cells = row.strip("| ").split(" | ")[2:]
+        episodes = [int(c.split("(")[1].rstrip(")")) for c in cells]
+        assert sum(episodes[:3]) == 2 and sum(episodes[3:]) == 2, row
+    assert imageio.imread(str(plot)).shape[:2] == (450, 1200)
 
     # Sampled: a vanishing log-std acts as the mean does, a wide one does not.
     mean_line = lines[0].split(f"policy={run}")[1]
