@@ -21,7 +21,7 @@ from absl import app, flags
 
 from synergy_suite import fileio
 from synergy_suite.agents import experiment
-from synergy_suite.agents.npg import teacher
+from synergy_suite.agents.npg import config as config_lib, teacher
 from synergy_suite.tasks import action_spaces, objects
 
 _OUT = flags.DEFINE_string("out", "results/experiment", "Tables and figures.")
@@ -48,6 +48,10 @@ _DAGGER_ROUNDS = flags.DEFINE_integer("dagger_rounds", 0, "DAgger rounds after t
 _OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation time_fraction "
                                   "(off in the paper).")
 _TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
+_POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the policy's "
+                                    "hidden layers (the paper: 64,64).")
+_BC_EPOCHS = flags.DEFINE_integer("bc_epochs", 5, "Epochs of each behaviour-cloning fit "
+                                  "(DAPG: 5).")
 
 
 def config_from_flags() -> experiment.ExperimentConfig:
@@ -65,7 +69,8 @@ def config_from_flags() -> experiment.ExperimentConfig:
             demo_episodes=_DEMOS.value, init_log_std=_INIT_LOG_STD.value,
             min_log_std=_MIN_LOG_STD.value,
             dagger_rounds=_DAGGER_ROUNDS.value, observe_time=_OBSERVE_TIME.value,
-            teacher=_TEACHER.value)
+            teacher=_TEACHER.value, bc_epochs=_BC_EPOCHS.value,
+            policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value))
     except ValueError as e:
         raise app.UsageError(str(e))
 

@@ -56,6 +56,10 @@ _OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation ti
                                   "(off in the paper; clones of the timed scripted plan "
                                   "need it).")
 _TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
+_POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the policy's "
+                                    "hidden layers (the paper: 64,64).")
+_BC_EPOCHS = flags.DEFINE_integer("bc_epochs", 5, "Epochs of each behaviour-cloning fit "
+                                  "(DAPG: 5).")
 
 
 def config_from_flags() -> config_lib.TrainConfig:
@@ -74,7 +78,8 @@ def config_from_flags() -> config_lib.TrainConfig:
         observe_time=_OBSERVE_TIME.value, teacher=_TEACHER.value,
         npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
                                 init_log_std=_INIT_LOG_STD.value,
-                                min_log_std=_MIN_LOG_STD.value))
+                                min_log_std=_MIN_LOG_STD.value, bc_epochs=_BC_EPOCHS.value,
+                                policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value)))
 
 
 def main(argv):

@@ -6,6 +6,7 @@ baseline is judged by the same rule.
 """
 
 import dataclasses
+import re
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import dm_env
@@ -170,21 +171,24 @@ def plot_success_by_pose(rows: Sequence[Tuple[str, str, EvalResult]], path: str,
 
     if not rows:
         raise ValueError("no results to plot")
-    figure, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    figure, axes = plt.subplots(1, 2, figsize=(12, 4.5 + 0.25 * len(rows)), sharey=True)
     width = 0.8 / len(rows)
     for axis, factor, title in zip(axes, ("forward", "turn"), (
             "by how far forward the object starts", "by how far the hand must turn")):
         for j, (task, description, result) in enumerate(rows):
             per_bin = success_by_pose(result, bins)[factor]
             rates = [100 * s / n if n else 0.0 for _, n, s in per_bin]
+            # Paths shortened to their last part: run folders tell the lines apart.
             axis.bar(np.arange(len(per_bin)) + (j - (len(rows) - 1) / 2) * width, rates,
-                     width, label=f"{task} {description}"[:70])
+                     width, label=re.sub(r"=\S*/", "=", f"{task}  {description}"))
         axis.set_xticks(np.arange(len(per_bin)), [label for label, _, _ in per_bin])
         axis.set_title(f"success {title}")
         axis.set_ylim(0, 100)
     axes[0].set_ylabel("success %")
-    axes[0].legend(fontsize=7, loc="upper right")
-    figure.tight_layout()
+    rows_of_legend = (len(rows) + 1) // 2
+    figure.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=2,
+                  fontsize=8, frameon=False)
+    figure.tight_layout(rect=(0, 0.05 * rows_of_legend, 1, 1))
     with atomic_output(path) as tmp:
         figure.savefig(tmp, dpi=100, format="png")
     plt.close(figure)

@@ -13,7 +13,7 @@ import io
 import json
 import os
 import time
-from typing import Dict, List, Sequence
+from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -52,10 +52,17 @@ class ExperimentConfig:
     dagger_rounds: int = 0  # DAgger rounds after the cloning (needs demo_episodes)
     observe_time: bool = False  # the time_fraction observation (off in the paper)
     teacher: str = "default"  # the scripted plan of demonstrations and DAgger labels
+    policy_hidden: Tuple[int, ...] = config_lib.NPGConfig.policy_hidden  # the paper's 64, 64
+    bc_epochs: int = config_lib.NPGConfig.bc_epochs  # of each cloning fit (DAPG: 5)
 
     def __post_init__(self):
-        # Bad NPG settings fail here, before any run starts, not at the first run.
-        config_lib.NPGConfig(init_log_std=self.init_log_std, min_log_std=self.min_log_std)
+        self.npg_config()  # bad NPG settings fail here, before any run starts
+
+    def npg_config(self) -> config_lib.NPGConfig:
+        return config_lib.NPGConfig(init_log_std=self.init_log_std,
+                                    min_log_std=self.min_log_std,
+                                    policy_hidden=tuple(self.policy_hidden),
+                                    bc_epochs=self.bc_epochs)
 
     @property
     def steps_per_run(self) -> int:
@@ -77,8 +84,7 @@ class ExperimentConfig:
             num_actors=self.num_actors, executor=self.executor, eval_every=self.eval_every,
             eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
             dagger_rounds=self.dagger_rounds, observe_time=self.observe_time,
-            teacher=self.teacher, npg=config_lib.NPGConfig(init_log_std=self.init_log_std,
-                                     min_log_std=self.min_log_std))
+            teacher=self.teacher, npg=self.npg_config())
 
     def run_dir(self, object_name, action_space, seed) -> str:
         return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
@@ -147,6 +153,11 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
                 + (f", log-std floor {config.min_log_std}"
                    if config.min_log_std != config_lib.NPGConfig.min_log_std else "")
                 + (", time observed" if config.observe_time else "")
+                + (f", policy {'x'.join(map(str, config.policy_hidden))}"
+                   if tuple(config.policy_hidden) != config_lib.NPGConfig.policy_hidden
+                   else "")
+                + (f", {config.bc_epochs} cloning epochs"
+                   if config.bc_epochs != config_lib.NPGConfig.bc_epochs else "")
                 + (f", teacher {config.teacher} (grasp trials"
                    + (" and the bin round" if config.teacher in teacher_lib.BINNINGS
                       else "")

@@ -179,7 +179,7 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
         cells = row.strip("| ").split(" | ")[2:]
         episodes = [int(c.split("(")[1].rstrip(")")) for c in cells]
         assert sum(episodes[:3]) == 2 and sum(episodes[3:]) == 2, row
-    assert imageio.imread(str(plot)).shape[:2] == (450, 1200)
+    assert imageio.imread(str(plot)).shape[:2] == (500, 1200)  # 4.5 + 0.25 in per line
 
     # Sampled: a vanishing log-std acts as the mean does, a wide one does not.
     mean_line = lines[0].split(f"policy={run}")[1]

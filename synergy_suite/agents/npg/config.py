@@ -6,6 +6,14 @@ from typing import Tuple
 from synergy_suite.agents.npg import teacher
 
 
+def layer_widths(values) -> Tuple[int, ...]:
+    """Hidden-layer widths from strings (a flag's list), e.g. ["64", "64"]."""
+    try:
+        return tuple(int(v) for v in values)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"layer widths must be integers, got {values}") from e
+
+
 @dataclasses.dataclass(frozen=True)
 class NPGConfig:
     """The learning algorithm. Defaults follow mjrl's NPG as used by DAPG."""
@@ -39,6 +47,10 @@ class NPGConfig:
     def __post_init__(self):
         if not self.step_size > 0:
             raise ValueError(f"step_size must be positive, got {self.step_size}")
+        if not self.policy_hidden or not all(
+                isinstance(h, int) and h > 0 for h in self.policy_hidden):
+            raise ValueError("policy_hidden must be one or more positive layer widths, got "
+                             f"{self.policy_hidden}")
         if self.init_log_std < self.min_log_std:
             raise ValueError(f"init_log_std {self.init_log_std} lies below the floor "
                              f"min_log_std {self.min_log_std}: the first update would lift "
