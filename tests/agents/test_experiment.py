@@ -160,3 +160,18 @@ def test_the_log_std_floor_reaches_every_run_and_a_bad_one_fails_before_any_run(
     npg = config.run_config("apple", "synergy", 0).npg
     assert (npg.init_log_std, npg.min_log_std) == (-3.5, -4.0)
     assert "log-std floor -4.0" in experiment.table2(config, [])
+
+
+def test_the_policy_width_and_cloning_epochs_reach_every_run_and_bad_widths_fail_early():
+    from synergy_suite.agents.npg import config as config_lib
+    config = experiment.ExperimentConfig(policy_hidden=(32, 16), bc_epochs=7, demo_episodes=2)
+    npg = config.run_config("camera", "synergy", 1).npg
+    assert (npg.policy_hidden, npg.bc_epochs) == ((32, 16), 7)
+    assert "policy 32x16, 7 cloning epochs" in experiment.table2(config, [])
+    assert "policy 64x64" not in experiment.table2(experiment.ExperimentConfig(
+        demo_episodes=2), [])  # the paper's width goes unsaid
+    with pytest.raises(ValueError, match="positive layer widths"):
+        experiment.ExperimentConfig(policy_hidden=(0,))
+    assert config_lib.layer_widths(["256", "128"]) == (256, 128)
+    with pytest.raises(ValueError, match="layer widths must be integers"):
+        config_lib.layer_widths(["64", "wide"])

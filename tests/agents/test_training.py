@@ -49,6 +49,20 @@ def test_npg_raises_the_return_within_a_few_iterations(tmp_path):
     assert all(0.0 < row["kl"] < 0.05 for row in history)  # delta = 0.05 trust region
 
 
+def test_a_wider_policy_trains_and_its_checkpoint_acts_with_those_layers(tmp_path):
+    from synergy_suite.agents.npg.config import NPGConfig
+    config = _config(iterations=2, npg=NPGConfig(policy_hidden=(16, 8, 4)))
+    loop = _loop(config, tmp_path)
+    loop.run()
+    state = training.load_checkpoint(os.path.join(tmp_path, training.CHECKPOINT_NAME))
+    widths = [np.shape(w)[1] for w, _ in state["policy"]["weights"]]
+    assert widths[:3] == [16, 8, 4] and len(widths) == 4
+    observation = np.zeros(np.shape(state["policy"]["weights"][0][0])[0])
+    assert np.all(np.isfinite(acting.NumpyPolicy(state["policy"]).mean(observation)))
+    with pytest.raises(ValueError, match="positive layer widths"):
+        NPGConfig(policy_hidden=(16, 0))
+
+
 def test_interrupted_and_resumed_equals_uninterrupted(tmp_path):
     straight = _loop(_config(), tmp_path / "straight")
     expected = straight.run()
