@@ -11,6 +11,7 @@
 
     python launch/eval.py --checkpoint=RUN_A,RUN_B --teacher_of=RUN_A,RUN_B --report=out.md
     python launch/eval.py --checkpoint=RUN_A --teacher_of=RUN_A --pose_plot=poses.png
+    python launch/eval.py --teacher_of=RUN_A --plan_override=hover=0.05 --report=hover.md
 
 Policies: `random` (uniform actions), `zero` (the all-zeros action, which
 commands every actuator's mid-range), `home` (holds the start pose; joints
@@ -23,6 +24,9 @@ run's task and action space). Each line ends with the episodes' outcomes: succes
 or the first stage that failed (no_lift, dropped, missed_target, brief_at_target).
 --report and --pose_plot also split each line's success by where the object started
 (how far forward, how far the hand must turn to lay it across the fingers).
+--plan_override changes fields of the scripted plan (`--policy=scripted`, and
+every `--teacher_of` plan): with the same --seed, the same episodes, so one change
+to a teacher is measured against the plan it chose.
 """
 
 import os
@@ -59,9 +63,42 @@ _SAMPLE_LOG_STD = flags.DEFINE_float(
 _REPORT = flags.DEFINE_string("report", None, "Also write every line's result to this "
                               "markdown file (rewritten atomically after each line): its "
                               "outcomes, then its success by the object's initial pose.")
+_SCRIPTED_PLAN = flags.DEFINE_enum(
+    "scripted_plan", "default", ["default", "grasp_aligned"], "--policy=scripted: the "
+    "plan's geometry; grasp_aligned turns the hand to the object's yaw and sets it back "
+    "as the grasp data did (RelocatePlan.grasp_aligned).")
+_PLAN_OVERRIDE = flags.DEFINE_multi_string(
+    "plan_override", [], "FIELD=VALUE (a Python literal) replacing a field of the scripted "
+    "plan (tasks/scripted_policy.RelocatePlan) of --policy=scripted and of every "
+    "--teacher_of run, e.g. --plan_override=hover=0.05 "
+    "--plan_override='grasp_synergy=(-1, 1, -1, 1)'. Repeatable.")
 _POSE_PLOT = flags.DEFINE_string("pose_plot", None, "Also plot every line's success by the "
                                  "object's initial pose (how far forward it starts, how far "
                                  "the hand must turn to it) to this PNG.")
+
+
+def _plan_overrides():
+    """--plan_override as {field: value}; a bad one is a usage error."""
+    from synergy_suite.tasks import experts
+    try:
+        return experts.parse_plan_overrides(_PLAN_OVERRIDE.value)
+    except ValueError as e:
+        raise app.UsageError(str(e)) from e
+
+
+def _plan_label(overrides) -> str:
+    from synergy_suite.tasks import experts
+    return f"  plan {experts.describe_overrides(overrides)}" if overrides else ""
+
+
+def _expert(env, plan, overrides, simulator=None):
+    """The scripted expert of `plan` with `overrides`; a plan they break, or one that
+    does not fit the action space, is a usage error."""
+    from synergy_suite.tasks import experts
+    try:
+        return experts.make_expert(env, experts.override_plan(plan, overrides), simulator)
+    except ValueError as e:
+        raise app.UsageError(f"the scripted plan with --plan_override: {e}") from e
 
 
 def _policy(name, env, seed):
@@ -72,7 +109,10 @@ def _policy(name, env, seed):
         return evaluation.constant_policy(spec.generate_value())
     if name == "scripted":
         from synergy_suite.tasks import scripted_policy
-        return scripted_policy.ScriptedRelocatePolicy(env)
+        plan = scripted_policy.RelocatePlan()
+        if _SCRIPTED_PLAN.value == "grasp_aligned":
+            plan = scripted_policy.RelocatePlan.grasp_aligned(env.task.prop.mjcf_model.model)
+        return _expert(env, plan, _plan_overrides())
     if env.task.action_space.name != "joints":
         raise app.UsageError("--policy=home needs --action_space=joints")
     env.reset()  # compiles the model, so the home controls are known
@@ -110,7 +150,6 @@ def _checkpoint_policy(state, sample_log_std=None, seed=0):
 def _teacher_policy(workdir, config, env_factory, env):
     """The scripted expert of the plan a run's teacher chose, read from its workdir."""
     from synergy_suite.agents.npg import teacher
-    from synergy_suite.tasks import experts
 
     if config.teacher != "default" and not os.path.exists(
             os.path.join(workdir, teacher.FILE_NAME)):
@@ -121,7 +160,7 @@ def _teacher_policy(workdir, config, env_factory, env):
     except teacher.TeacherError as e:
         raise app.UsageError(str(e)) from e
     simulator = env_factory() if config.teacher == "lookahead" else None
-    return experts.make_expert(env, plan, simulator)
+    return _expert(env, plan, _plan_overrides(), simulator)
 
 
 def _video_path(label: str, many: bool):
@@ -153,7 +192,8 @@ def _evaluations():
                     return (config.task, f"policy={run}{label}", env,
                             _checkpoint_policy(state, sampled, _SEED.value))
                 workdir = run if os.path.isdir(run) else os.path.dirname(run)
-                return (config.task, f"teacher={config.teacher}  run={run}", env,
+                return (config.task, f"teacher={config.teacher}  run={run}"
+                        f"{_plan_label(_plan_overrides())}", env,
                         _teacher_policy(workdir, config, env_factory, env))
             jobs.append((f"{kind}{len(jobs)}", make))
     if jobs:
@@ -165,8 +205,11 @@ def _evaluations():
                                  action_space=_ACTION_SPACE.value)
             except ValueError as e:  # unknown task, bad time limit: say so, no traceback
                 raise app.UsageError(str(e)) from e
-            return (name, f"policy={_POLICY.value}  action_space={_ACTION_SPACE.value}", env,
-                    _policy(_POLICY.value, env, _SEED.value))
+            description = f"policy={_POLICY.value}  action_space={_ACTION_SPACE.value}"
+            if _POLICY.value == "scripted":
+                description += (f"  scripted_plan={_SCRIPTED_PLAN.value}"
+                                f"{_plan_label(_plan_overrides())}")
+            return name, description, env, _policy(_POLICY.value, env, _SEED.value)
         jobs.append((name, make))
     return jobs
 
@@ -177,6 +220,14 @@ def main(argv):
         raise app.UsageError("--sample_log_std samples a trained policy: give --checkpoint")
     if _SAMPLE_LOG_STD.value is not None and not np.isfinite(_SAMPLE_LOG_STD.value):
         raise app.UsageError(f"--sample_log_std must be finite, got {_SAMPLE_LOG_STD.value}")
+    scripted = _POLICY.value == "scripted" and not (_CHECKPOINT.value or _TEACHER_OF.value)
+    if _PLAN_OVERRIDE.value and not (scripted or _TEACHER_OF.value):
+        raise app.UsageError("--plan_override changes a scripted plan: give "
+                             "--policy=scripted or --teacher_of")
+    if _SCRIPTED_PLAN.value != "default" and not scripted:
+        raise app.UsageError("--scripted_plan chooses the geometry of --policy=scripted "
+                             "(without --checkpoint or --teacher_of)")
+    _plan_overrides()  # a bad override fails before any evaluation
     jobs, rows = _evaluations(), []
     for label, make in jobs:
         task, description, env, policy = make()

@@ -114,6 +114,38 @@ def test_eval_runs_the_scripted_policy_in_a_synergy_space():
     assert "episodes 2" in line
 
 
+def test_eval_runs_the_grasp_aligned_scripted_plan_with_overrides():
+    result = _run("--task=relocate_hammer", "--policy=scripted", "--action_space=synergy",
+                  "--scripted_plan=grasp_aligned", "--plan_override=gravity_compensation=True",
+                  "--plan_override=grasp_synergy=(-1, 0, 1, 0)", "--episodes=2",
+                  "--time_limit=60", "--seed=4")
+    assert result.returncode == 0, result.stderr
+    line = next(l for l in result.stdout.splitlines() if "episodes 2" in l)
+    assert ("scripted_plan=grasp_aligned  plan gravity_compensation=True "
+            "grasp_synergy=(-1.0,0.0,1.0,0.0)  episodes 2") in line
+    env = tasks.load("relocate_hammer", action_space="synergy", seed=4, time_limit=60)
+    plan = scripted_policy.RelocatePlan.grasp_aligned(
+        "hammer", gravity_compensation=True, grasp_synergy=(-1.0, 0.0, 1.0, 0.0))
+    expected = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(env, plan),
+                                   episodes=2, progress=False)
+    assert line.endswith(expected.summary())
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--policy=random", "--plan_override=hover=0.1"],
+     "--plan_override changes a scripted plan: give --policy=scripted or --teacher_of"),
+    (["--policy=random", "--scripted_plan=grasp_aligned"],
+     "--scripted_plan chooses the geometry of --policy=scripted"),
+    (["--policy=scripted", "--plan_override=hovr=0.1"], "no plan field 'hovr'"),
+    (["--policy=scripted", "--action_space=synergy", "--plan_override=grasp_synergy=(1, 1)"],
+     "closes to 4 synergy coordinates; the plan gives 2"),
+])
+def test_eval_refuses_bad_plan_overrides_before_any_episode(args, message):
+    result = _run("--task=relocate_apple", "--episodes=1", *args)
+    assert result.returncode != 0 and message in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr and "episodes 1" not in result.stdout
+
+
 def test_eval_refuses_the_home_policy_outside_joint_space():
     result = _run("--task=relocate_apple", "--policy=home", "--action_space=pca",
                   "--episodes=1")
@@ -138,6 +170,7 @@ def test_scripted_reference_writes_its_table_and_chart(tmp_path):
 
 
 def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
+    import dataclasses
     import json
 
     from synergy_suite.agents import executors
@@ -180,6 +213,20 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
         episodes = [int(c.split("(")[1].rstrip(")")) for c in cells]
         assert sum(episodes[:3]) == 2 and sum(episodes[3:]) == 2, row
     assert imageio.imread(str(plot)).shape[:2] == (500, 1200)  # 4.5 + 0.25 in per line
+
+    # One change to the teacher's plan, on the same episodes: its own score, labelled.
+    lower = _run(f"--teacher_of={run}", "--episodes=2", "--plan_override=hover=0.02")
+    assert lower.returncode == 0, lower.stderr
+    line = next(l for l in lower.stdout.splitlines() if "episodes 2" in l)
+    assert f"teacher=selected  run={run}  plan hover=0.02  episodes 2" in line
+    env = factory(seed=0)
+    changed = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(
+        env, dataclasses.replace(teacher.plan_from(candidate), hover=0.02)), episodes=2,
+        progress=False)
+    assert line.endswith(changed.summary()) and changed.summary() != expected.summary()
+    broken = _run(f"--teacher_of={run}", "--episodes=1", "--plan_override=close_at=1")
+    assert broken.returncode != 0 and "need 0 < descend_at < close_at" in broken.stderr
+    assert "Traceback" not in broken.stderr
 
     # Sampled: a vanishing log-std acts as the mean does, a wide one does not.
     mean_line = lines[0].split(f"policy={run}")[1]
