@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# The plan probes of results/plan_probes/README.md: eight teacher plans of
+# results/experiment_lowstd_long/teachers.md, each as chosen and with one change,
+# 100 episodes (--seed=0: the same episodes for every line of an object).
+# Usage, from the repository root: bash results/plan_probes/run.sh [LANE]
+# LANE (0 or 1) runs every other plan, so two shells can share the work.
+set -euo pipefail
+PY=${PY:-python}
+OUT=results/plan_probes/reports
+mkdir -p "$OUT"
+# name | object | geometry flags
+PLANS=(
+  "camera_s0|camera|--scripted_plan=grasp_aligned --plan_override=approach_wrist=-0.5 --plan_override=grasp_synergy=(0,1,1,0)"
+  "camera_s1|camera|--plan_override=approach_wrist=-0.5 --plan_override=grasp_synergy=(-1,-1,-1,1)"
+  "hammer_s0|hammer|--scripted_plan=grasp_aligned --plan_override=approach_wrist=-0.5 --plan_override=grasp_depth=0.02 --plan_override=grasp_synergy=(0,0,0,1)"
+  "hammer_s1|hammer|--scripted_plan=grasp_aligned --plan_override=grasp_depth=0.02 --plan_override=grasp_synergy=(-1,0,1,0)"
+  "hammer_s2|hammer|--scripted_plan=grasp_aligned --plan_override=approach_wrist=-0.5 --plan_override=grasp_depth=0.02 --plan_override=grasp_synergy=(0,0,1,1)"
+  "flashlight_s0|flashlight|--scripted_plan=grasp_aligned --plan_override=approach_wrist=-0.5 --plan_override=grasp_synergy=(-1,-1,1,1)"
+  "flashlight_s1|flashlight|--scripted_plan=grasp_aligned --plan_override=approach_wrist=-0.5 --plan_override=grasp_depth=0.02 --plan_override=grasp_synergy=(-1,1,1,-1)"
+  "flashlight_s2|flashlight|--plan_override=approach_wrist=-0.5 --plan_override=grasp_depth=0.02 --plan_override=grasp_synergy=(1,0,1,1)"
+)
+# variant | extra flags
+VARIANTS=(
+  "as_chosen|"
+  "close_later|--plan_override=close_at=80 --plan_override=carry_at=100"
+  "hover_low|--plan_override=hover=0.05"
+  "aim_forward|--plan_override=set_back=-0.02"
+  "no_turn|--plan_override=align_yaw=False"
+)
+lane=${1:-}
+for i in "${!PLANS[@]}"; do
+  if [[ -n "$lane" && $((i % 2)) -ne $lane ]]; then continue; fi
+  IFS='|' read -r name object flags <<< "${PLANS[$i]}"
+  for variant in "${VARIANTS[@]}"; do
+    IFS='|' read -r vname vflags <<< "$variant"
+    # no_turn only means something for a plan that turns the hand
+    if [[ $vname == no_turn && $flags != *grasp_aligned* ]]; then continue; fi
+    report="$OUT/${name}_${vname}.md"
+    if [[ -f $report ]]; then continue; fi  # finished earlier: resume
+    # shellcheck disable=SC2086
+    $PY launch/eval.py --task="relocate_$object" --policy=scripted --action_space=synergy \
+      --plan_override=gravity_compensation=True $flags $vflags --episodes=100 --seed=0 \
+      --report="$report.tmp" 2>/dev/null | grep "episodes 100"
+    mv "$report.tmp" "$report"
+  done
+done
+# summary.md: every report's success, overall and by pose, one row per (plan, variant).
+$PY - "$OUT" <<'PYTHON'
+import os, re, sys
+out = sys.argv[1]
+rows = []
+for name in sorted(os.listdir(out)):
+    if not name.endswith(".md"):
+        continue
+    text = open(os.path.join(out, name)).read()
+    tables = [t for t in text.split("\n\n") if t.startswith("| task")]
+    outcome = tables[0].splitlines()[2].strip("| ").split(" | ")
+    pose = tables[1].splitlines()[2].strip("| ").split(" | ")
+    plan, variant = re.match(r"(\w+_s\d)_(\w+)\.md", name).groups()
+    rows.append((plan, variant, outcome[3], outcome[5], *pose[2:]))
+order = ["as_chosen", "close_later", "hover_low", "aim_forward", "no_turn"]
+rows.sort(key=lambda r: (r[0], order.index(r[1])))
+lines = ["| plan | variant | success % | no_lift | y -0.15..0 | y 0..0.15 | y 0.15..0.3 "
+         "| turn 0..30 | turn 30..60 | turn 60..90 |", "|---" * 10 + "|"]
+lines += ["| " + " | ".join(r) + " |" for r in rows]
+with open(os.path.join(os.path.dirname(out), "summary.md"), "w") as f:
+    f.write("Success % (episodes) of each plan and variant, 100 episodes, --seed=0.\n\n"
+            + "\n".join(lines) + "\n")
+PYTHON
