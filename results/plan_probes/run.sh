@@ -26,6 +26,7 @@ VARIANTS=(
   "hover_low|--plan_override=hover=0.05"
   "aim_forward|--plan_override=set_back=-0.02"
   "no_turn|--plan_override=align_yaw=False"
+  "turned_set_back|--plan_override=turned_set_back=-0.02"
 )
 lane=${1:-}
 for i in "${!PLANS[@]}"; do
@@ -33,8 +34,10 @@ for i in "${!PLANS[@]}"; do
   IFS='|' read -r name object flags <<< "${PLANS[$i]}"
   for variant in "${VARIANTS[@]}"; do
     IFS='|' read -r vname vflags <<< "$variant"
-    # no_turn only means something for a plan that turns the hand
-    if [[ $vname == no_turn && $flags != *grasp_aligned* ]]; then continue; fi
+    # no_turn and turned_set_back only mean something for a plan that turns the hand
+    if [[ $vname == no_turn || $vname == turned_set_back ]] && [[ $flags != *grasp_aligned* ]]; then
+      continue
+    fi
     report="$OUT/${name}_${vname}.md"
     if [[ -f $report ]]; then continue; fi  # finished earlier: resume
     # shellcheck disable=SC2086
@@ -58,7 +61,8 @@ for name in sorted(os.listdir(out)):
     pose = tables[1].splitlines()[2].strip("| ").split(" | ")
     plan, variant = re.match(r"(\w+_s\d)_(\w+)\.md", name).groups()
     rows.append((plan, variant, outcome[3], outcome[5], *pose[2:]))
-order = ["as_chosen", "close_later", "hover_low", "aim_forward", "no_turn"]
+order = ["as_chosen", "close_later", "hover_low", "aim_forward", "no_turn",
+         "turned_set_back"]
 rows.sort(key=lambda r: (r[0], order.index(r[1])))
 lines = ["| plan | variant | success % | no_lift | y -0.15..0 | y 0..0.15 | y 0.15..0.3 "
          "| turn 0..30 | turn 30..60 | turn 60..90 |", "|---" * 10 + "|"]

@@ -60,6 +60,11 @@ class RelocatePlan:
     gravity_compensation: bool = False
     # m the palm aims below the grasp centre when it comes down (thin objects).
     grasp_depth: float = 0.0
+    # Grasp-aligned plans: the set-back (m) at a quarter turn; it moves linearly from
+    # set_back at no turn to this as the hand must turn further. Why: a flashlight lying
+    # along the fingers (turn 60-90 degrees) is lifted far more often with the palm aimed
+    # past its centre, one lying across them far less (results/plan_probes). None: set_back.
+    turned_set_back: Optional[float] = None
 
     def __post_init__(self):
         if not 0 < self.descend_at < self.close_at < self.carry_at:
@@ -69,6 +74,16 @@ class RelocatePlan:
                 or self.yaw_steps < 1):
             raise ValueError("ramp_steps, replan_every and yaw_steps must be >= 1, "
                              "open_grid >= 2")
+        if self.turned_set_back is not None and not self.align_yaw:
+            raise ValueError("turned_set_back sets the set-back by the hand's turn: it needs "
+                             "a grasp-aligned plan (align_yaw=True)")
+
+    def set_back_at(self, turn: float) -> float:
+        """The set-back (m) for a hand turn of `turn` rad (its size, up to a quarter turn)."""
+        if self.turned_set_back is None:
+            return self.set_back
+        fraction = min(abs(turn), np.pi / 2) / (np.pi / 2)
+        return self.set_back + fraction * (self.turned_set_back - self.set_back)
 
     @classmethod
     def grasp_aligned(cls, object_name: str, **overrides) -> "RelocatePlan":
@@ -175,10 +190,11 @@ class ScriptedRelocatePolicy:
         self._placing = tuple(j for j in scripted.PLACING_JOINTS if j != "ARRy")
         self._carrying = tuple(j for j in adroit.ARM_JOINTS if j != "ARRy")
         full = grasp_yaw(quaternion)
+        set_back = plan.set_back_at(full)  # by the turn the object asks for
         for fraction in np.linspace(1.0, 0.0, plan.yaw_steps + 1):
             yaw = fraction * full
             self._fixed = {"ARRy": yaw}
-            self._grasp_point = center + plan.set_back * np.array(
+            self._grasp_point = center + set_back * np.array(
                 [np.sin(yaw), -np.cos(yaw), 0.0])
             hover = self._grasp_point + [0.0, 0.0, plan.hover]
             q = scripted.solve_arm(physics, hand, hover, self._placing, self._fixed)

@@ -79,3 +79,35 @@ def test_grasp_depth_lowers_only_the_grasp_point():
         policy(env.reset())
         points.append(policy._grasp_point)
     np.testing.assert_allclose(points[0] - points[1], [0.0, 0.0, 0.02], atol=1e-12)
+
+
+def test_turned_set_back_moves_linearly_with_the_turn_and_needs_a_grasp_aligned_plan():
+    plan = scripted_policy.RelocatePlan(set_back=0.06, align_yaw=True, turned_set_back=-0.02)
+    for turn, expected in ((0.0, 0.06), (np.pi / 4, 0.02), (-np.pi / 4, 0.02),
+                           (np.pi / 2, -0.02), (2.0, -0.02)):
+        assert plan.set_back_at(turn) == pytest.approx(expected)
+    assert scripted_policy.RelocatePlan(set_back=0.06).set_back_at(1.0) == 0.06
+    with pytest.raises(ValueError, match="turned_set_back .* needs a grasp-aligned plan"):
+        scripted_policy.RelocatePlan(turned_set_back=-0.02)
+
+
+def test_turned_set_back_moves_the_grasp_point_along_the_hands_turn():
+    def grasp_point(plan, seed):
+        env = tasks.load("relocate_flashlight", seed=seed, action_space="joints")
+        policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+        policy(env.reset())
+        turn = scripted_policy.grasp_yaw(env.task.prop.get_pose(env.physics)[1])
+        return policy._grasp_point, policy._fixed["ARRy"], turn
+
+    aligned = scripted_policy.RelocatePlan.grasp_aligned("flashlight")
+    turned = scripted_policy.RelocatePlan.grasp_aligned("flashlight", turned_set_back=-0.02)
+    def direction(yaw):  # from the grasp centre to the point the hand is set back to
+        return np.array([np.sin(yaw), -np.cos(yaw), 0.0])
+
+    for seed in range(4):  # the same episode under both plans
+        (before, yaw, turn), (after, yaw_after, _) = grasp_point(aligned, seed), grasp_point(
+            turned, seed)
+        center = before - aligned.set_back * direction(yaw)
+        np.testing.assert_allclose(after, center + turned.set_back_at(turn) * direction(
+            yaw_after), atol=1e-9)
+        assert turned.set_back_at(turn) < aligned.set_back - 0.01 * abs(turn) / (np.pi / 2)
