@@ -1,5 +1,7 @@
 """Plan overrides: FIELD=VALUE texts checked against RelocatePlan, applied to every kind of plan."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -36,7 +38,7 @@ def test_overrides_parse_to_the_plans_own_types():
     ("hover=None", "hover takes a finite number"),
 ])
 def test_bad_overrides_are_refused_with_the_field_named(text, message):
-    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(ValueError, match=re.escape(message)):
         experts.parse_plan_overrides([text])
 
 
