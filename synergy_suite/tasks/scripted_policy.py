@@ -65,6 +65,14 @@ class RelocatePlan:
     # along the fingers (turn 60-90 degrees) is lifted far more often with the palm aimed
     # past its centre, one lying across them far less (results/plan_probes). None: set_back.
     turned_set_back: Optional[float] = None
+    # Re-grasps: if the object has not risen by lift_height (m) lift_check steps after
+    # carry_at, the hand opens and the plan starts again from the object's current pose,
+    # up to `retries` times. Why: about half the teachers' failures on the camera, hammer
+    # and flashlight are grasps that never lift; at the paper's horizon (1000 steps, not
+    # DAPG's 200) there is time for several attempts. 0: one attempt (DAPG's horizon).
+    retries: int = 0
+    lift_check: int = 30
+    lift_height: float = 0.02
 
     def __post_init__(self):
         if not 0 < self.descend_at < self.close_at < self.carry_at:
@@ -74,6 +82,9 @@ class RelocatePlan:
                 or self.yaw_steps < 1):
             raise ValueError("ramp_steps, replan_every and yaw_steps must be >= 1, "
                              "open_grid >= 2")
+        if self.retries < 0 or self.lift_check < 1 or not self.lift_height > 0:
+            raise ValueError("retries must be >= 0, lift_check >= 1 and lift_height > 0; got "
+                             f"{self.retries}, {self.lift_check}, {self.lift_height}")
         if self.turned_set_back is not None and not self.align_yaw:
             raise ValueError("turned_set_back sets the set-back by the hand's turn: it needs "
                              "a grasp-aligned plan (align_yaw=True)")
@@ -169,17 +180,27 @@ class ScriptedRelocatePolicy:
         self._ranges = hand.control_ranges(physics)
         self._home = hand.home_control(physics)
         self._closed = scripted.closed_hand(self._home, self._ranges, plan.closure)
+        self._target = np.array(physics.bind(task.target_site).xpos)
+        self._bias = np.zeros(6)
+        self._goal = None
+        self._arm_gain = np.array(physics.bind(hand.arm_actuators).gainprm[:, 0])
+        self._rest_height = float(task.prop.get_pose(physics)[0][2])
+        self._retries_left = plan.retries
+        self._episode_step, self._attempt_starts = 0, []
+        self._plan_grasp()
+
+    def _plan_grasp(self):
+        """Aims an attempt at the object where it lies now; the attempt's clock restarts."""
+        physics, task, plan = self._env.physics, self._env.task, self._plan
+        hand = task.hand
+        self._step = 0
+        self._attempt_starts.append(self._episode_step)
+        self._fixed, self._placing, self._carrying = None, scripted.PLACING_JOINTS, \
+            adroit.ARM_JOINTS
         position, quaternion = task.prop.get_pose(physics)
         rotation = np.empty(9)
         mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
         center = position + rotation.reshape(3, 3) @ scripted.grasp_center(task.prop)
-        self._target = np.array(physics.bind(task.target_site).xpos)
-        self._step = 0
-        self._bias = np.zeros(6)
-        self._goal = None
-        self._fixed, self._placing, self._carrying = None, scripted.PLACING_JOINTS, \
-            adroit.ARM_JOINTS
-        self._arm_gain = np.array(physics.bind(hand.arm_actuators).gainprm[:, 0])
         center = center - [0.0, 0.0, plan.grasp_depth]
         if not plan.align_yaw:
             self._grasp_point = center + np.array([0.0, -plan.set_back, 0.0])
@@ -202,6 +223,18 @@ class ScriptedRelocatePolicy:
                 break
         self._set_goal(q)
 
+    @property
+    def attempt_starts(self) -> Tuple[int, ...]:
+        """The episode steps at which this episode's grasp attempts began (first: 0)."""
+        return tuple(self._attempt_starts)
+
+    def _lost(self, physics) -> bool:
+        """Whether the object lies on the table (risen less than lift_height) away from
+        the target: the grasp missed or dropped it."""
+        task = self._env.task
+        risen = task.prop.get_pose(physics)[0][2] - self._rest_height
+        return bool(risen < self._plan.lift_height and not task.goal_achieved(physics))
+
     def _set_goal(self, q, restart_ramp=True):
         if restart_ramp:
             previous = q if self._goal is None else self._goal
@@ -212,8 +245,13 @@ class ScriptedRelocatePolicy:
     def __call__(self, timestep) -> np.ndarray:
         if timestep.first():
             self._start()
-        physics, task, plan, k = self._env.physics, self._env.task, self._plan, self._step
+        physics, task, plan = self._env.physics, self._env.task, self._plan
         hand = task.hand
+        if (self._retries_left and self._step >= plan.carry_at + plan.lift_check
+                and self._lost(physics)):
+            self._retries_left -= 1
+            self._plan_grasp()
+        k = self._step
         if k == plan.descend_at:
             self._set_goal(scripted.solve_arm(physics, hand, self._grasp_point,
                                               self._placing, self._fixed))
@@ -240,4 +278,5 @@ class ScriptedRelocatePolicy:
             arm = arm + np.array(physics.bind(hand.arm_joints).qfrc_bias) / self._arm_gain
         control = np.concatenate([arm, wrist])
         self._step += 1
+        self._episode_step += 1
         return self._fingers_action(float(closure), control)

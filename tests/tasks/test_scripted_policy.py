@@ -1,5 +1,7 @@
 """The scripted relocation reference: it acts through every action space and succeeds."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -47,6 +49,45 @@ def test_most_open_synergy_is_more_open_than_the_centre(space):
 def test_plan_rejects_phases_out_of_order():
     with pytest.raises(ValueError, match="descend_at < close_at < carry_at"):
         scripted_policy.RelocatePlan(close_at=30, descend_at=45)
+
+
+@pytest.mark.parametrize("fields", [dict(retries=-1), dict(lift_check=0),
+                                    dict(lift_height=0.0)])
+def test_plan_rejects_bad_retry_settings(fields):
+    with pytest.raises(ValueError, match="retries must be >= 0"):
+        scripted_policy.RelocatePlan(**fields)
+
+
+def _attempt_starts(plan, episodes=1, seed=0, time_limit=400):
+    env = tasks.load("relocate_apple", seed=seed, action_space="joints",
+                     time_limit=time_limit)
+    policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+    starts, successes = [], []
+    for _ in range(episodes):
+        timestep = env.reset()
+        while not timestep.last():
+            timestep = env.step(policy(timestep))
+        starts.append(policy.attempt_starts)
+        successes.append(env.task.episode_success)
+    return starts, successes
+
+
+def test_a_grasp_that_never_closes_is_retried_until_the_retries_run_out():
+    # closure 0: the fingers stay open, so no attempt lifts the apple.
+    plan = scripted_policy.RelocatePlan(closure=0.0, retries=2)
+    (starts,), _ = _attempt_starts(plan)
+    period = plan.carry_at + plan.lift_check
+    assert starts == (0, period, 2 * period)
+    (single,), _ = _attempt_starts(dataclasses.replace(plan, retries=0))
+    assert single == (0,)
+
+
+def test_a_lifted_object_is_not_grasped_again():
+    starts, successes = _attempt_starts(scripted_policy.RelocatePlan(retries=3), episodes=4)
+    assert any(successes), starts
+    for episode_starts, success in zip(starts, successes):
+        if success:
+            assert episode_starts == (0,)
 
 
 def _hover_error(plan, steps=30, name="relocate_apple"):
