@@ -47,6 +47,10 @@ _DAGGER_ROUNDS = flags.DEFINE_integer("dagger_rounds", 0, "DAgger rounds after t
                                       "(needs --demo_episodes).")
 _OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation time_fraction "
                                   "(off in the paper).")
+_CLOCK_STEPS = flags.DEFINE_integer("clock_steps", 0, "With --observe_time: the steps "
+                                    "time_fraction counts over, 1 after them (0: the time "
+                                    "limit). 200 keeps a plan timed for DAPG's horizon "
+                                    "readable at --time_limit=1000.")
 _TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
 _POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the policy's "
                                     "hidden layers (the paper: 64,64).")
@@ -69,7 +73,7 @@ def config_from_flags() -> experiment.ExperimentConfig:
             demo_episodes=_DEMOS.value, init_log_std=_INIT_LOG_STD.value,
             min_log_std=_MIN_LOG_STD.value,
             dagger_rounds=_DAGGER_ROUNDS.value, observe_time=_OBSERVE_TIME.value,
-            teacher=_TEACHER.value, bc_epochs=_BC_EPOCHS.value,
+            clock_steps=_CLOCK_STEPS.value, teacher=_TEACHER.value, bc_epochs=_BC_EPOCHS.value,
             policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value))
     except ValueError as e:
         raise app.UsageError(str(e))

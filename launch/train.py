@@ -55,6 +55,10 @@ _DAGGER_EPISODES = flags.DEFINE_integer("dagger_episodes", 30, "Episodes per DAg
 _OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation time_fraction "
                                   "(off in the paper; clones of the timed scripted plan "
                                   "need it).")
+_CLOCK_STEPS = flags.DEFINE_integer("clock_steps", 0, "With --observe_time: the steps "
+                                    "time_fraction counts over, 1 after them (0: the time "
+                                    "limit). 200 keeps a plan timed for DAPG's horizon "
+                                    "readable at --time_limit=1000.")
 _TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
 _POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the policy's "
                                     "hidden layers (the paper: 64,64).")
@@ -75,7 +79,8 @@ def config_from_flags() -> config_lib.TrainConfig:
         eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
         checkpoint_every=_CHECKPOINT_EVERY.value, demo_episodes=_DEMOS.value,
         dagger_rounds=_DAGGER_ROUNDS.value, dagger_episodes=_DAGGER_EPISODES.value,
-        observe_time=_OBSERVE_TIME.value, teacher=_TEACHER.value,
+        observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
+        teacher=_TEACHER.value,
         npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
                                 init_log_std=_INIT_LOG_STD.value,
                                 min_log_std=_MIN_LOG_STD.value, bc_epochs=_BC_EPOCHS.value,

@@ -17,18 +17,31 @@ from synergy_suite.tasks import scripted_policy
 WORKDIR = "runs/experiment_retries"
 RETRIES = 6
 SEED = 0
-PLANS = {  # object: (geometry as teachers.md names it, RelocatePlan fields)
-    "camera": ("grasp_aligned_wrist_up", dict(grasp_synergy=(0.0, 1.0, 1.0, 0.0))),
-    "hammer": ("grasp_aligned_wrist_up_depth2cm",
-               dict(grasp_synergy=(0.0, 0.0, 0.0, 1.0), grasp_depth=0.02)),
-    "flashlight": ("grasp_aligned_wrist_up", dict(grasp_synergy=(-1.0, -1.0, 1.0, 1.0))),
+PLANS = {  # object: (geometry as teachers.md names it, grasp synergy)
+    "camera": ("grasp_aligned_wrist_up", (0, 1, 1, 0)),
+    "hammer": ("grasp_aligned_wrist_up_depth2cm", (0, 0, 0, 1)),
+    "flashlight": ("grasp_aligned_wrist_up", (-1, -1, 1, 1)),
+    "banana": ("default", (-1, 1, 0, 0)),
+    "lightbulb": ("default_wrist_up", (-1, 0, -1, 0)),
+    "apple": ("default_wrist_up_depth2cm", (-1, -1, 1, 1)),
 }
 
-for name, (geometry, fields) in PLANS.items():
-    make = (scripted_policy.RelocatePlan.grasp_aligned if geometry.startswith("grasp_aligned")
-            else lambda _, **kw: scripted_policy.RelocatePlan(**kw))
-    plan = make(name, gravity_compensation=True, approach_wrist=-0.5, retries=RETRIES,
-                **fields)
+
+def plan_of(name, geometry, synergy):
+    """The RelocatePlan a geometry name of teacher.candidate_plans stands for."""
+    fields = dict(gravity_compensation=True, retries=RETRIES,
+                  grasp_synergy=tuple(float(v) for v in synergy))
+    if "wrist_up" in geometry:
+        fields["approach_wrist"] = -0.5
+    if geometry.endswith("depth2cm"):
+        fields["grasp_depth"] = 0.02
+    if geometry.startswith("grasp_aligned"):
+        return scripted_policy.RelocatePlan.grasp_aligned(name, **fields)
+    return scripted_policy.RelocatePlan(**fields)
+
+
+for name, (geometry, synergy) in PLANS.items():
+    plan = plan_of(name, geometry, synergy)
     chosen = dict(plan=dict(dataclasses.asdict(plan), geometry=f"{geometry}_retries{RETRIES}"),
                   finalists=[], episodes=0, env_steps=0, selection={},
                   note=f"written by hand: lowstd seed-{SEED} {name} plan with retries")
@@ -36,7 +49,8 @@ for name, (geometry, fields) in PLANS.items():
     os.makedirs(run_dir, exist_ok=True)
     path = os.path.join(run_dir, "teacher.json")
     if os.path.exists(path):
-        raise SystemExit(f"{path} exists: delete it to write it again")
+        print(path, "exists: kept (delete it to write it again)")
+        continue
     with open(path, "w") as f:
         json.dump(chosen, f, indent=1)
     print("wrote", path)

@@ -51,12 +51,15 @@ class ExperimentConfig:
     min_log_std: float = config_lib.NPGConfig.min_log_std
     dagger_rounds: int = 0  # DAgger rounds after the cloning (needs demo_episodes)
     observe_time: bool = False  # the time_fraction observation (off in the paper)
+    clock_steps: int = 0  # the steps time_fraction counts over; 0: time_limit
     teacher: str = "default"  # the scripted plan of demonstrations and DAgger labels
     policy_hidden: Tuple[int, ...] = config_lib.NPGConfig.policy_hidden  # the paper's 64, 64
     bc_epochs: int = config_lib.NPGConfig.bc_epochs  # of each cloning fit (DAPG: 5)
 
     def __post_init__(self):
         self.npg_config()  # bad NPG settings fail here, before any run starts
+        if self.clock_steps < 0:
+            raise ValueError(f"clock_steps must be >= 0 (0: time_limit), got {self.clock_steps}")
 
     def npg_config(self) -> config_lib.NPGConfig:
         return config_lib.NPGConfig(init_log_std=self.init_log_std,
@@ -84,7 +87,7 @@ class ExperimentConfig:
             num_actors=self.num_actors, executor=self.executor, eval_every=self.eval_every,
             eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
             dagger_rounds=self.dagger_rounds, observe_time=self.observe_time,
-            teacher=self.teacher, npg=self.npg_config())
+            clock_steps=self.clock_steps, teacher=self.teacher, npg=self.npg_config())
 
     def run_dir(self, object_name, action_space, seed) -> str:
         return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
@@ -153,6 +156,7 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
                 + (f", log-std floor {config.min_log_std}"
                    if config.min_log_std != config_lib.NPGConfig.min_log_std else "")
                 + (", time observed" if config.observe_time else "")
+                + (f" (clock {config.clock_steps} steps)" if config.clock_steps else "")
                 + (f", policy {'x'.join(map(str, config.policy_hidden))}"
                    if tuple(config.policy_hidden) != config_lib.NPGConfig.policy_hidden
                    else "")

@@ -42,6 +42,11 @@ class RelocateConfig:
     # Adds the observation `time_fraction` (steps / time_limit). Off in the paper; a
     # policy that imitates a plan timed by its step counter needs it (our extension).
     observe_time: bool = False
+    # The steps time_fraction counts over: steps / clock_steps, 1 from there on. None:
+    # time_limit. Why: a plan timed for DAPG's 200 steps keeps its phases as far apart
+    # in the observation at the paper's horizon of 1000 (steps / 1000 squeezes them
+    # into a fifth of the range, and clones of it failed).
+    clock_steps: Optional[int] = None
 
     def __post_init__(self):
         if not (isinstance(self.time_limit, (int, np.integer)) and self.time_limit > 0):
@@ -53,6 +58,10 @@ class RelocateConfig:
             if not low <= high:
                 raise ValueError(f"{name} must be (low, high) with low <= high, got "
                                  f"{getattr(self, name)}")
+        if self.clock_steps is not None and not (
+                isinstance(self.clock_steps, (int, np.integer)) and self.clock_steps > 0):
+            raise ValueError(f"clock_steps must be a positive number of control steps or "
+                             f"None, got {self.clock_steps!r}")
         if not self.success_distance > 0:
             raise ValueError(f"success_distance must be positive, got {self.success_distance}")
 
@@ -107,8 +116,7 @@ class Relocate(composer.Task):
             palm_to_target=observable.Generic(self._palm_to_target),
             object_to_target=observable.Generic(self._object_to_target),
             object_orientation=observable.Generic(self._object_quat),
-            time_fraction=observable.Generic(
-                lambda p: np.array([self._steps / self._config.time_limit])),
+            time_fraction=observable.Generic(lambda p: np.array([self.time_fraction])),
             goal_achieved=observable.Generic(
                 lambda p: np.array([float(self.goal_achieved(p))])),
         )
@@ -147,6 +155,12 @@ class Relocate(composer.Task):
     @property
     def config(self) -> RelocateConfig:
         return self._config
+
+    @property
+    def time_fraction(self) -> float:
+        """The observation time_fraction: steps / clock_steps (default time_limit), at most 1."""
+        clock = self._config.clock_steps or self._config.time_limit
+        return min(self._steps / clock, 1.0)
 
     @property
     def lift_threshold(self) -> float:

@@ -175,3 +175,18 @@ def test_the_policy_width_and_cloning_epochs_reach_every_run_and_bad_widths_fail
     assert config_lib.layer_widths(["256", "128"]) == (256, 128)
     with pytest.raises(ValueError, match="layer widths must be integers"):
         config_lib.layer_widths(["64", "wide"])
+
+
+def test_the_clock_reaches_every_run_s_environment_and_a_bad_one_fails_before_any_run():
+    from synergy_suite.agents.npg import builder
+    with pytest.raises(ValueError, match="clock_steps must be >= 0"):
+        experiment.ExperimentConfig(clock_steps=-1)
+    config = experiment.ExperimentConfig(time_limit=1000, observe_time=True, clock_steps=200,
+                                         demo_episodes=2)
+    run = config.run_config("apple", "synergy", 0)
+    assert run.clock_steps == 200
+    env = builder.make_env_factory(run)(seed=0)
+    assert env.task.config.clock_steps == 200
+    assert "time observed (clock 200 steps)" in experiment.table2(config, [])
+    default = builder.make_env_factory(CONFIG.run_config("apple", "joints", 0))(seed=0)
+    assert default.task.config.clock_steps is None  # 0: the time limit

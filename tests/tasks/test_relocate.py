@@ -124,6 +124,23 @@ def test_time_fraction_is_observed_only_on_request():
     assert seen == [0.0, 0.25, 0.5, 0.75, 1.0]
 
 
+def test_time_fraction_counts_over_clock_steps_and_then_stays_at_one():
+    env = tasks.load("relocate_apple", seed=0, time_limit=6, observe_time=True, clock_steps=4)
+    timestep, seen = env.reset(), []
+    while True:
+        seen.append(float(timestep.observation["time_fraction"][0]))
+        if timestep.last():
+            break
+        timestep = env.step(np.zeros(30))
+    assert seen == [0.0, 0.25, 0.5, 0.75, 1.0, 1.0, 1.0]
+
+
+@pytest.mark.parametrize("clock_steps", [0, -5, 2.5])
+def test_bad_clock_steps_are_rejected(clock_steps):
+    with pytest.raises(ValueError, match="clock_steps must be a positive"):
+        tasks.load("relocate_apple", clock_steps=clock_steps)
+
+
 _TARGET = (0.1, 0.2, 0.3)
 
 

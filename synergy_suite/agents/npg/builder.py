@@ -14,18 +14,20 @@ class TaskFactory:
     action_space: str = "joints"
     synergy_dir: str = ""  # "" = the shipped bundles
     observe_time: bool = False
+    clock_steps: int = 0  # 0: time_limit
 
     def __call__(self, seed=None):
         from synergy_suite import tasks  # imported in the worker, not at pickling
         return tasks.load(self.task, seed=seed, time_limit=self.time_limit,
                           action_space=self.action_space,
                           synergy_dir=self.synergy_dir or None,
-                          observe_time=self.observe_time)
+                          observe_time=self.observe_time,
+                          clock_steps=self.clock_steps or None)
 
 
 def make_env_factory(config: TrainConfig):
     return TaskFactory(config.task, config.time_limit, config.action_space,
-                       config.synergy_dir, config.observe_time)
+                       config.synergy_dir, config.observe_time, config.clock_steps)
 
 
 def environment_shapes(env):

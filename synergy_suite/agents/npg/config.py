@@ -93,6 +93,8 @@ class TrainConfig:
     # The observation `time_fraction` (steps / time_limit), off in the paper. The
     # scripted plan is timed by its step counter: a clone of it needs the time.
     observe_time: bool = False
+    # The steps time_fraction counts over (RelocateConfig.clock_steps); 0: time_limit.
+    clock_steps: int = 0
     # The scripted plan that labels demonstrations and DAgger rounds: `default`, or
     # one chosen by trial per run: `selected`, `compensated`, `reranked` (its finalists
     # replayed on more episodes), or per episode among the compensated finalists,
@@ -109,6 +111,8 @@ class TrainConfig:
             raise ValueError("demo_episodes and dagger_rounds must be >= 0 and "
                              "dagger_episodes >= 1, got "
                              f"{self.demo_episodes}, {self.dagger_rounds}, {self.dagger_episodes}")
+        if self.clock_steps < 0:
+            raise ValueError(f"clock_steps must be >= 0 (0: time_limit), got {self.clock_steps}")
         if self.dagger_rounds and not self.demo_episodes:
             raise ValueError("dagger_rounds needs demo_episodes > 0: DAgger refines a clone "
                              "of the demonstrations")
