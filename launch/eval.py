@@ -29,6 +29,7 @@ every `--teacher_of` plan): with the same --seed, the same episodes, so one chan
 to a teacher is measured against the plan it chose.
 """
 
+import dataclasses
 import os
 
 import numpy as np
@@ -48,6 +49,11 @@ _ACTION_SPACE = flags.DEFINE_enum("action_space", "joints", list(tasks.ACTION_SP
 _EPISODES = flags.DEFINE_integer("episodes", 100, "Episodes per task.")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of the environment and the policy.")
 _TIME_LIMIT = flags.DEFINE_integer("time_limit", 200, "Control steps per episode.")
+_RUN_TIME_LIMIT = flags.DEFINE_integer(
+    "run_time_limit", None, "Control steps per episode for --checkpoint and --teacher_of "
+    "runs (default: each run's own), e.g. 1000 for the paper's horizon. A run that "
+    "observes time keeps its clock: time_fraction reaches 1 where it did in training "
+    "and stays there.")
 _VIDEO = flags.DEFINE_string("video", None, "Write the first episode(s) to this mp4 "
                              "(offscreen: MUJOCO_GL=egl, the default, or osmesa).")
 _VIDEO_EPISODES = flags.DEFINE_integer("video_episodes", 1, "Episodes in the video.")
@@ -172,6 +178,19 @@ def _video_path(label: str, many: bool):
     return video
 
 
+def _with_time_limit(config, time_limit):
+    """(the run's config at `time_limit` steps per episode, a label); None: as trained.
+    The clock stays the run's, so its time_fraction observation is unchanged."""
+    if time_limit is None or time_limit == config.time_limit:
+        return config, ""
+    if time_limit < 1:
+        raise app.UsageError(f"--run_time_limit must be a positive number of steps, "
+                             f"got {time_limit}")
+    clock = config.clock_steps or config.time_limit
+    config = dataclasses.replace(config, time_limit=time_limit, clock_steps=clock)
+    return config, f"  time_limit={time_limit} (clock {clock})"
+
+
 def _evaluations():
     """(label, make) of every evaluation asked for; make() builds (task, a description
     of the policy, env, policy)."""
@@ -183,17 +202,18 @@ def _evaluations():
                                         ("teacher", _TEACHER_OF.value)) if run in given]:
             def make(run=run, kind=kind):
                 config, state = _run_config(run)
+                config, horizon = _with_time_limit(config, _RUN_TIME_LIMIT.value)
                 # The run's own task, action space and observations (e.g. observe_time).
                 env_factory = builder.make_env_factory(config)
                 env = env_factory(seed=_SEED.value)
                 if kind == "policy":
                     sampled = _SAMPLE_LOG_STD.value
                     label = "" if sampled is None else f"  sampled at log-std {sampled:g}"
-                    return (config.task, f"policy={run}{label}", env,
+                    return (config.task, f"policy={run}{label}{horizon}", env,
                             _checkpoint_policy(state, sampled, _SEED.value))
                 workdir = run if os.path.isdir(run) else os.path.dirname(run)
                 return (config.task, f"teacher={config.teacher}  run={run}"
-                        f"{_plan_label(_plan_overrides())}", env,
+                        f"{_plan_label(_plan_overrides())}{horizon}", env,
                         _teacher_policy(workdir, config, env_factory, env))
             jobs.append((f"{kind}{len(jobs)}", make))
     if jobs:

@@ -1,21 +1,27 @@
-"""Writes the hand-chosen teacher.json files of results/experiment_retries/.
+"""Writes hand-chosen teacher.json files: the seed-0 plans of results/experiment_lowstd/.
 
 Each run's plan is the one the seed-0 `reranked` teacher of results/experiment_lowstd/
-chose for its object (teachers.md there), with re-grasps added
-(RelocatePlan.retries=6). `--teacher=selected` then reads these files instead of
+chose for its object (teachers.md there), with --retries re-grasps
+(RelocatePlan.retries). `--teacher=selected` then reads these files instead of
 running trials. Usage, from the repository root:
 
-    python results/experiment_retries/write_teachers.py
+    python results/experiment_retries/write_teachers.py   # the retrying runs here
+    python results/experiment_retries/write_teachers.py --retries=0 \
+        --workdir=runs/experiment_horizon                  # results/experiment_horizon
 """
 
+import argparse
 import dataclasses
 import json
 import os
 
 from synergy_suite.tasks import scripted_policy
 
-WORKDIR = "runs/experiment_retries"
-RETRIES = 6
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--workdir", default="runs/experiment_retries")
+parser.add_argument("--retries", type=int, default=6)
+args = parser.parse_args()
+WORKDIR, RETRIES = args.workdir, args.retries
 SEED = 0
 PLANS = {  # object: (geometry as teachers.md names it, grasp synergy)
     "camera": ("grasp_aligned_wrist_up", (0, 1, 1, 0)),
@@ -42,9 +48,10 @@ def plan_of(name, geometry, synergy):
 
 for name, (geometry, synergy) in PLANS.items():
     plan = plan_of(name, geometry, synergy)
-    chosen = dict(plan=dict(dataclasses.asdict(plan), geometry=f"{geometry}_retries{RETRIES}"),
+    label = f"{geometry}_retries{RETRIES}" if RETRIES else geometry
+    chosen = dict(plan=dict(dataclasses.asdict(plan), geometry=label),
                   finalists=[], episodes=0, env_steps=0, selection={},
-                  note=f"written by hand: lowstd seed-{SEED} {name} plan with retries")
+                  note=f"written by hand: lowstd seed-{SEED} {name} plan, {RETRIES} retries")
     run_dir = os.path.join(WORKDIR, f"{name}_synergy_seed{SEED}")
     os.makedirs(run_dir, exist_ok=True)
     path = os.path.join(run_dir, "teacher.json")

@@ -239,6 +239,23 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     no_checkpoint = _run("--task=relocate_apple", "--sample_log_std=-2", "--episodes=1")
     assert no_checkpoint.returncode != 0 and "give --checkpoint" in no_checkpoint.stderr
 
+    # At another horizon: the run's teacher scores as on a 60-step environment, and the
+    # policy keeps its 30-step clock.
+    longer = _run(f"--teacher_of={run}", f"--checkpoint={run}", "--episodes=2",
+                  "--run_time_limit=60")
+    assert longer.returncode == 0, longer.stderr
+    policy_line, teacher_line = [l for l in longer.stdout.splitlines() if "episodes 2" in l]
+    assert "time_limit=60 (clock 30)  episodes 2" in policy_line
+    assert policy_line.split("episodes 2")[1] != lines[0].split("episodes 2")[1]
+    env = tasks.load("relocate_banana", seed=0, action_space="synergy", time_limit=60,
+                     clock_steps=30)
+    at_60 = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(
+        env, teacher.plan_from(candidate)), episodes=2, progress=False)
+    assert teacher_line.endswith(at_60.summary()) and at_60.summary() != expected.summary()
+    bad = _run(f"--checkpoint={run}", "--episodes=1", "--run_time_limit=0")
+    assert bad.returncode != 0 and "--run_time_limit must be a positive" in bad.stderr
+    assert "Traceback" not in bad.stderr
+
     (run / teacher.FILE_NAME).unlink()
     missing = _run(f"--teacher_of={run}", "--episodes=1")
     assert missing.returncode != 0 and "holds no teacher.json" in missing.stderr
