@@ -161,6 +161,18 @@ def pose_table(rows: Sequence[Tuple[str, str, EvalResult]],
     return "\n".join(lines) + "\n"
 
 
+def line_colors(count: int) -> np.ndarray:
+    """`count` distinct RGBA colours, one per plotted line: matplotlib's default cycle
+    repeats after 10, so a policy beside its teacher for six objects (12 lines) would
+    share colours. tab20 pairs a dark and a light shade, as such pairs come."""
+    from matplotlib import colormaps
+    if count <= 10:
+        return colormaps["tab10"](np.arange(count))
+    if count <= 20:
+        return colormaps["tab20"](np.arange(count))
+    return colormaps["turbo"](np.linspace(0.0, 1.0, count))
+
+
 def plot_success_by_pose(rows: Sequence[Tuple[str, str, EvalResult]], path: str,
                          bins: PoseBins = PoseBins()):
     """A PNG, written atomically: success % per pose bin, one bar per row, the
@@ -173,6 +185,7 @@ def plot_success_by_pose(rows: Sequence[Tuple[str, str, EvalResult]], path: str,
         raise ValueError("no results to plot")
     figure, axes = plt.subplots(1, 2, figsize=(12, 4.5 + 0.25 * len(rows)), sharey=True)
     width = 0.8 / len(rows)
+    colors = line_colors(len(rows))
     for axis, factor, title in zip(axes, ("forward", "turn"), (
             "by how far forward the object starts", "by how far the hand must turn")):
         for j, (task, description, result) in enumerate(rows):
@@ -180,7 +193,7 @@ def plot_success_by_pose(rows: Sequence[Tuple[str, str, EvalResult]], path: str,
             rates = [100 * s / n if n else 0.0 for _, n, s in per_bin]
             # Paths shortened to their last part: run folders tell the lines apart.
             axis.bar(np.arange(len(per_bin)) + (j - (len(rows) - 1) / 2) * width, rates,
-                     width, label=re.sub(r"=\S*/", "=", f"{task}  {description}"))
+                     width, color=colors[j], label=re.sub(r"=\S*/", "=", f"{task}  {description}"))
         axis.set_xticks(np.arange(len(per_bin)), [label for label, _, _ in per_bin])
         axis.set_title(f"success {title}")
         axis.set_ylim(0, 100)

@@ -94,6 +94,13 @@ def test_success_by_pose_bins_forward_distance_and_hand_turn():
         evaluation.pose_table([])
 
 
+@pytest.mark.parametrize("count", [1, 10, 12, 20, 36])
+def test_every_plotted_line_gets_its_own_colour(count):
+    colors = evaluation.line_colors(count)
+    assert colors.shape == (count, 4)
+    assert len({tuple(np.round(c, 6)) for c in colors}) == count
+
+
 def test_random_policy_is_seeded_and_in_bounds():
     spec = tasks.load("relocate_apple").action_spec()
     a = evaluation.random_policy(spec, seed=1)
