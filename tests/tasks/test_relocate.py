@@ -111,28 +111,26 @@ def test_lift_threshold_default_and_override():
     assert tasks.load("relocate_apple", lift_threshold=0.2).task.lift_threshold == 0.2
 
 
+def _time_fractions(env):
+    """time_fraction at every step of one episode of the zero action, reset included."""
+    timestep, seen = env.reset(), []
+    while True:
+        seen.append(float(timestep.observation["time_fraction"][0]))
+        if timestep.last():
+            return seen
+        timestep = env.step(np.zeros(30))
+
+
 def test_time_fraction_is_observed_only_on_request():
     assert "time_fraction" not in tasks.load("relocate_apple").observation_spec()
     env = tasks.load("relocate_apple", seed=0, time_limit=4, observe_time=True)
     assert env.observation_spec()["time_fraction"].shape == (1,)
-    timestep, seen = env.reset(), []
-    while True:
-        seen.append(float(timestep.observation["time_fraction"][0]))
-        if timestep.last():
-            break
-        timestep = env.step(np.zeros(30))
-    assert seen == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert _time_fractions(env) == [0.0, 0.25, 0.5, 0.75, 1.0]
 
 
 def test_time_fraction_counts_over_clock_steps_and_then_stays_at_one():
     env = tasks.load("relocate_apple", seed=0, time_limit=6, observe_time=True, clock_steps=4)
-    timestep, seen = env.reset(), []
-    while True:
-        seen.append(float(timestep.observation["time_fraction"][0]))
-        if timestep.last():
-            break
-        timestep = env.step(np.zeros(30))
-    assert seen == [0.0, 0.25, 0.5, 0.75, 1.0, 1.0, 1.0]
+    assert _time_fractions(env) == [0.0, 0.25, 0.5, 0.75, 1.0, 1.0, 1.0]
 
 
 @pytest.mark.parametrize("clock_steps", [0, -5, 2.5])
