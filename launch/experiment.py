@@ -22,7 +22,7 @@ from absl import app, flags
 from synergy_suite import fileio
 from synergy_suite.agents import experiment
 from synergy_suite.agents.npg import config as config_lib, teacher
-from synergy_suite.tasks import action_spaces, objects
+from synergy_suite.tasks import action_spaces, objects, relocate
 
 _OUT = flags.DEFINE_string("out", "results/experiment", "Tables and figures.")
 _WORKDIR = flags.DEFINE_string("workdir", "runs/experiment", "One folder per run.")
@@ -51,6 +51,10 @@ _CLOCK_STEPS = flags.DEFINE_integer("clock_steps", 0, "With --observe_time: the 
                                     "time_fraction counts over, 1 after them (0: the time "
                                     "limit). 200 keeps a plan timed for DAPG's horizon "
                                     "readable at --time_limit=1000.")
+_CONTACT_CONE = flags.DEFINE_enum("contact_cone", "pyramidal", list(relocate.CONTACT_CONES),
+                                  "MuJoCo's friction cone (DAPG's scene: pyramidal; the "
+                                  "scripted hand lifts the camera about twice as often with "
+                                  "elliptic).")
 _TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
 _POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the policy's "
                                     "hidden layers (the paper: 64,64).")
@@ -73,7 +77,8 @@ def config_from_flags() -> experiment.ExperimentConfig:
             demo_episodes=_DEMOS.value, init_log_std=_INIT_LOG_STD.value,
             min_log_std=_MIN_LOG_STD.value,
             dagger_rounds=_DAGGER_ROUNDS.value, observe_time=_OBSERVE_TIME.value,
-            clock_steps=_CLOCK_STEPS.value, teacher=_TEACHER.value, bc_epochs=_BC_EPOCHS.value,
+            clock_steps=_CLOCK_STEPS.value, contact_cone=_CONTACT_CONE.value,
+            teacher=_TEACHER.value, bc_epochs=_BC_EPOCHS.value,
             policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value))
     except ValueError as e:
         raise app.UsageError(str(e))

@@ -16,6 +16,7 @@ from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import tasks
+from synergy_suite.tasks import relocate
 from synergy_suite.agents import executors
 from synergy_suite.agents.npg import builder, config as config_lib, teacher, training
 
@@ -59,6 +60,10 @@ _CLOCK_STEPS = flags.DEFINE_integer("clock_steps", 0, "With --observe_time: the 
                                     "time_fraction counts over, 1 after them (0: the time "
                                     "limit). 200 keeps a plan timed for DAPG's horizon "
                                     "readable at --time_limit=1000.")
+_CONTACT_CONE = flags.DEFINE_enum("contact_cone", "pyramidal", list(relocate.CONTACT_CONES),
+                                  "MuJoCo's friction cone (DAPG's scene: pyramidal; the "
+                                  "scripted hand lifts the camera about twice as often with "
+                                  "elliptic).")
 _TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
 _POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the policy's "
                                     "hidden layers (the paper: 64,64).")
@@ -80,7 +85,7 @@ def config_from_flags() -> config_lib.TrainConfig:
         checkpoint_every=_CHECKPOINT_EVERY.value, demo_episodes=_DEMOS.value,
         dagger_rounds=_DAGGER_ROUNDS.value, dagger_episodes=_DAGGER_EPISODES.value,
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
-        teacher=_TEACHER.value,
+        contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value,
         npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
                                 init_log_std=_INIT_LOG_STD.value,
                                 min_log_std=_MIN_LOG_STD.value, bc_epochs=_BC_EPOCHS.value,

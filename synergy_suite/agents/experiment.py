@@ -52,6 +52,7 @@ class ExperimentConfig:
     dagger_rounds: int = 0  # DAgger rounds after the cloning (needs demo_episodes)
     observe_time: bool = False  # the time_fraction observation (off in the paper)
     clock_steps: int = 0  # the steps time_fraction counts over; 0: time_limit
+    contact_cone: str = "pyramidal"  # MuJoCo's friction cone of every run's scene
     teacher: str = "default"  # the scripted plan of demonstrations and DAgger labels
     policy_hidden: Tuple[int, ...] = config_lib.NPGConfig.policy_hidden  # the paper's 64, 64
     bc_epochs: int = config_lib.NPGConfig.bc_epochs  # of each cloning fit (DAPG: 5)
@@ -60,6 +61,8 @@ class ExperimentConfig:
         self.npg_config()  # bad NPG settings fail here, before any run starts
         if self.clock_steps < 0:
             raise ValueError(f"clock_steps must be >= 0 (0: time_limit), got {self.clock_steps}")
+        from synergy_suite.tasks import relocate  # physics side, only for its names
+        relocate.check_contact_cone(self.contact_cone)
 
     def npg_config(self) -> config_lib.NPGConfig:
         return config_lib.NPGConfig(init_log_std=self.init_log_std,
@@ -87,7 +90,8 @@ class ExperimentConfig:
             num_actors=self.num_actors, executor=self.executor, eval_every=self.eval_every,
             eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
             dagger_rounds=self.dagger_rounds, observe_time=self.observe_time,
-            clock_steps=self.clock_steps, teacher=self.teacher, npg=self.npg_config())
+            clock_steps=self.clock_steps, contact_cone=self.contact_cone,
+            teacher=self.teacher, npg=self.npg_config())
 
     def run_dir(self, object_name, action_space, seed) -> str:
         return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
@@ -149,6 +153,8 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
              f"budget {config.steps_per_run:,} env steps per policy ({config.iterations} "
              f"iterations x {config.episodes_per_iteration} episodes x horizon "
              f"{config.time_limit}); seeds {list(config.seeds)}"
+             + (f"; MuJoCo's {config.contact_cone} friction cones"
+                if config.contact_cone != "pyramidal" else "")
              + (f"; each run starts from {config.demo_episodes} scripted demonstrations "
                 f"(behaviour cloning"
                 + (f", {config.dagger_rounds} DAgger rounds" if config.dagger_rounds else "")

@@ -24,6 +24,7 @@ CONTROL_TIMESTEP = 0.01  # frame skip 5, as DAPG
 PLACEMENT_CLEARANCE = 0.001  # m above the table, so a new object never penetrates it
 # How an episode ended, by the first stage it failed (`Relocate.episode_outcome`).
 OUTCOMES = ("success", "no_lift", "dropped", "missed_target", "brief_at_target")
+CONTACT_CONES = ("pyramidal", "elliptic")  # MuJoCo's friction cones (option.cone)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,6 +48,11 @@ class RelocateConfig:
     # in the observation at the paper's horizon of 1000 (steps / 1000 squeezes them
     # into a fifth of the range, and clones of it failed).
     clock_steps: Optional[int] = None
+    # MuJoCo's friction cone. DAPG's scene keeps the default, pyramidal; elliptic cones
+    # model friction more faithfully (DexGraspBench-style grasp checks use them), and
+    # the scripted hand lifts the camera about twice as often with them
+    # (results/experiment_elliptic).
+    contact_cone: str = "pyramidal"
 
     def __post_init__(self):
         if not (isinstance(self.time_limit, (int, np.integer)) and self.time_limit > 0):
@@ -64,6 +70,13 @@ class RelocateConfig:
                              f"None, got {self.clock_steps!r}")
         if not self.success_distance > 0:
             raise ValueError(f"success_distance must be positive, got {self.success_distance}")
+        check_contact_cone(self.contact_cone)
+
+
+def check_contact_cone(name: str) -> str:
+    if name not in CONTACT_CONES:
+        raise ValueError(f"unknown contact_cone {name!r}; known: {', '.join(CONTACT_CONES)}")
+    return name
 
 
 class UniformYaw:
@@ -83,6 +96,7 @@ class Relocate(composer.Task):
                  hand: Optional[adroit.AdroitHand] = None, **action_space_kwargs):
         self._config = config
         self._arena = arena or arena_lib.TableArena()
+        self._arena.mjcf_model.option.cone = config.contact_cone
         self._hand = hand or adroit.AdroitHand()
         self._prop = prop
         self._arena.attach(self._hand)

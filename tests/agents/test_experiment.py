@@ -190,3 +190,20 @@ def test_the_clock_reaches_every_run_s_environment_and_a_bad_one_fails_before_an
     assert "time observed (clock 200 steps)" in experiment.table2(config, [])
     default = builder.make_env_factory(CONFIG.run_config("apple", "joints", 0))(seed=0)
     assert default.task.config.clock_steps is None  # 0: the time limit
+
+
+def test_the_contact_cone_reaches_every_run_s_environment_and_a_bad_one_fails_early():
+    from synergy_suite.agents.npg import builder, config as config_lib
+    with pytest.raises(ValueError, match="unknown contact_cone"):
+        experiment.ExperimentConfig(contact_cone="soft")
+    with pytest.raises(ValueError, match="unknown contact_cone"):
+        config_lib.TrainConfig(contact_cone="soft")
+    config = experiment.ExperimentConfig(contact_cone="elliptic")
+    run = config.run_config("camera", "synergy", 0)
+    assert run.contact_cone == "elliptic"
+    env = builder.make_env_factory(run)(seed=0)
+    assert env.task.config.contact_cone == "elliptic"
+    assert "MuJoCo's elliptic friction cones" in experiment.table2(config, [])
+    assert "friction cones" not in experiment.table2(CONFIG, [])
+    default = builder.make_env_factory(CONFIG.run_config("apple", "joints", 0))(seed=0)
+    assert default.task.config.contact_cone == "pyramidal"

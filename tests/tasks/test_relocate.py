@@ -299,3 +299,26 @@ def test_a_spinning_object_in_free_flight_does_not_gain_energy(name):
         env.step(hold)
     assert physics.data.ncon == 0 or prop.get_pose(physics)[0][2] > 0.5
     assert rotational_energy() <= start * 1.01
+
+
+def test_contact_cone_reaches_the_solver():
+    import mujoco
+    counts = {}
+    for cone, expected in (("pyramidal", mujoco.mjtCone.mjCONE_PYRAMIDAL),
+                           ("elliptic", mujoco.mjtCone.mjCONE_ELLIPTIC)):
+        env = tasks.load("relocate_camera", seed=0, contact_cone=cone)
+        assert env.physics.model.opt.cone == expected
+        env.reset()
+        for _ in range(10):  # the camera drops its 1 mm clearance onto the table
+            env.step(np.zeros(30))
+        data = env.physics.data
+        assert data.ncon > 0
+        counts[cone] = (int(data.nefc), int(data.ncon))
+    # Per condim-4 contact: a pyramid has 6 friction-cone rows, an ellipse 4.
+    assert counts["pyramidal"][0] > counts["elliptic"][0]
+    assert tasks.load("relocate_apple").task.config.contact_cone == "pyramidal"  # DAPG's
+
+
+def test_unknown_contact_cone_is_rejected():
+    with pytest.raises(ValueError, match="unknown contact_cone 'soft'; known: pyramidal"):
+        tasks.load("relocate_apple", contact_cone="soft")

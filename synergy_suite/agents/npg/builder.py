@@ -15,6 +15,7 @@ class TaskFactory:
     synergy_dir: str = ""  # "" = the shipped bundles
     observe_time: bool = False
     clock_steps: int = 0  # 0: time_limit
+    contact_cone: str = "pyramidal"
 
     def __call__(self, seed=None):
         from synergy_suite import tasks  # imported in the worker, not at pickling
@@ -22,12 +23,14 @@ class TaskFactory:
                           action_space=self.action_space,
                           synergy_dir=self.synergy_dir or None,
                           observe_time=self.observe_time,
-                          clock_steps=self.clock_steps or None)
+                          clock_steps=self.clock_steps or None,
+                          contact_cone=self.contact_cone)
 
 
 def make_env_factory(config: TrainConfig):
     return TaskFactory(config.task, config.time_limit, config.action_space,
-                       config.synergy_dir, config.observe_time, config.clock_steps)
+                       config.synergy_dir, config.observe_time, config.clock_steps,
+                       config.contact_cone)
 
 
 def environment_shapes(env):

@@ -95,6 +95,7 @@ class TrainConfig:
     observe_time: bool = False
     # The steps time_fraction counts over (RelocateConfig.clock_steps); 0: time_limit.
     clock_steps: int = 0
+    contact_cone: str = "pyramidal"  # MuJoCo's friction cone (RelocateConfig.contact_cone)
     # The scripted plan that labels demonstrations and DAgger rounds: `default`, or
     # one chosen by trial per run: `selected`, `compensated`, `reranked` (its finalists
     # replayed on more episodes), or per episode among the compensated finalists,
@@ -113,6 +114,8 @@ class TrainConfig:
                              f"{self.demo_episodes}, {self.dagger_rounds}, {self.dagger_episodes}")
         if self.clock_steps < 0:
             raise ValueError(f"clock_steps must be >= 0 (0: time_limit), got {self.clock_steps}")
+        from synergy_suite.tasks import relocate  # physics side, only for its names
+        relocate.check_contact_cone(self.contact_cone)
         if self.dagger_rounds and not self.demo_episodes:
             raise ValueError("dagger_rounds needs demo_episodes > 0: DAgger refines a clone "
                              "of the demonstrations")
