@@ -12,6 +12,7 @@
     python launch/eval.py --checkpoint=RUN_A,RUN_B --teacher_of=RUN_A,RUN_B --report=out.md
     python launch/eval.py --checkpoint=RUN_A --teacher_of=RUN_A --pose_plot=poses.png
     python launch/eval.py --teacher_of=RUN_A --plan_override=hover=0.05 --report=hover.md
+    python launch/eval.py --teacher_of=RUN_A --contact_cone=elliptic
 
 Policies: `random` (uniform actions), `zero` (the all-zeros action, which
 commands every actuator's mid-range), `home` (holds the start pose; joints
@@ -26,7 +27,8 @@ or the first stage that failed (no_lift, dropped, missed_target, brief_at_target
 (how far forward, how far the hand must turn to lay it across the fingers).
 --plan_override changes fields of the scripted plan (`--policy=scripted`, and
 every `--teacher_of` plan): with the same --seed, the same episodes, so one change
-to a teacher is measured against the plan it chose.
+to a teacher is measured against the plan it chose. --run_time_limit and
+--contact_cone score a run at another horizon or with other friction cones.
 """
 
 import dataclasses
@@ -37,6 +39,7 @@ from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import evaluation, tasks
+from synergy_suite.tasks import relocate
 from synergy_suite.fileio import atomic_write
 from synergy_suite.agents.npg import acting, builder
 
@@ -54,6 +57,10 @@ _RUN_TIME_LIMIT = flags.DEFINE_integer(
     "runs (default: each run's own), e.g. 1000 for the paper's horizon. A run that "
     "observes time keeps its clock: time_fraction reaches 1 where it did in training "
     "and stays there.")
+_CONTACT_CONE = flags.DEFINE_enum(
+    "contact_cone", None, list(relocate.CONTACT_CONES), "MuJoCo's friction cone of the "
+    "scene (RelocateConfig.contact_cone): for --task, default pyramidal; for --checkpoint "
+    "and --teacher_of runs, default the run's own, else scored in this one.")
 _VIDEO = flags.DEFINE_string("video", None, "Write the first episode(s) to this mp4 "
                              "(offscreen: MUJOCO_GL=egl, the default, or osmesa).")
 _VIDEO_EPISODES = flags.DEFINE_integer("video_episodes", 1, "Episodes in the video.")
@@ -191,6 +198,13 @@ def _with_time_limit(config, time_limit):
     return config, f"  time_limit={time_limit} (clock {clock})"
 
 
+def _with_contact_cone(config, cone):
+    """(the run's config in a scene with `cone`, a label); None: as trained."""
+    if cone is None or cone == config.contact_cone:
+        return config, ""
+    return dataclasses.replace(config, contact_cone=cone), f"  contact_cone={cone}"
+
+
 def _evaluations():
     """(label, make) of every evaluation asked for; make() builds (task, a description
     of the policy, env, policy)."""
@@ -203,6 +217,8 @@ def _evaluations():
             def make(run=run, kind=kind):
                 config, state = _run_config(run)
                 config, horizon = _with_time_limit(config, _RUN_TIME_LIMIT.value)
+                config, cone = _with_contact_cone(config, _CONTACT_CONE.value)
+                horizon += cone  # both say where the run is scored, not what it is
                 # The run's own task, action space and observations (e.g. observe_time).
                 env_factory = builder.make_env_factory(config)
                 env = env_factory(seed=_SEED.value)
@@ -222,10 +238,13 @@ def _evaluations():
         def make(name=name):
             try:
                 env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value,
-                                 action_space=_ACTION_SPACE.value)
+                                 action_space=_ACTION_SPACE.value,
+                                 contact_cone=_CONTACT_CONE.value or "pyramidal")
             except ValueError as e:  # unknown task, bad time limit: say so, no traceback
                 raise app.UsageError(str(e)) from e
             description = f"policy={_POLICY.value}  action_space={_ACTION_SPACE.value}"
+            if _CONTACT_CONE.value:
+                description += f"  contact_cone={_CONTACT_CONE.value}"
             if _POLICY.value == "scripted":
                 description += (f"  scripted_plan={_SCRIPTED_PLAN.value}"
                                 f"{_plan_label(_plan_overrides())}")

@@ -263,6 +263,20 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     assert bad.returncode != 0 and "--run_time_limit must be a positive" in bad.stderr
     assert "Traceback" not in bad.stderr
 
+    # In another scene: the teacher scores as in an elliptic-cone environment.
+    elliptic = _run(f"--teacher_of={run}", "--episodes=2", "--contact_cone=elliptic")
+    assert elliptic.returncode == 0, elliptic.stderr
+    line = next(l for l in elliptic.stdout.splitlines() if "episodes 2" in l)
+    assert "contact_cone=elliptic  episodes 2" in line
+    env = tasks.load("relocate_banana", seed=0, action_space="synergy", time_limit=30,
+                     contact_cone="elliptic")
+    in_elliptic = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(
+        env, teacher.plan_from(candidate)), episodes=2, progress=False)
+    assert line.endswith(in_elliptic.summary())
+    same = _run(f"--teacher_of={run}", "--episodes=2", "--contact_cone=pyramidal")
+    assert same.returncode == 0 and "contact_cone" not in same.stdout  # the run's own
+    assert lines[1].split("episodes 2")[1] in same.stdout
+
     (run / teacher.FILE_NAME).unlink()
     missing = _run(f"--teacher_of={run}", "--episodes=1")
     assert missing.returncode != 0 and "holds no teacher.json" in missing.stderr
