@@ -1,22 +1,35 @@
 #!/usr/bin/env bash
-# The six seed-0 policies of runs/experiment_horizon (trained at DAPG's 200 steps) and
-# their teachers, scored on the same 100 episodes (--seed=0) at 200 steps and at the
-# paper's horizon of 1000 (launch/eval.py --run_time_limit; the policies keep their
-# 200-step clock). Usage, from the repository root, after the experiment command of
-# README.md: bash results/experiment_horizon/horizon.sh
+# Synergy policies trained at DAPG's 200 steps (and, by default, their teachers), scored
+# on the same 100 episodes (--seed=0) at 200 steps and at the paper's horizon of 1000
+# (launch/eval.py --run_time_limit; the policies keep their 200-step clock). Usage, from
+# the repository root, after the experiment command of README.md:
+#   bash results/experiment_horizon/horizon.sh
+# Other runs: RUNS_DIR (their --workdir), OUT (where the reports go), SEEDS (a space
+# list), TAG (appended to the report names) and TEACHERS=0 (policies only), e.g.
+#   RUNS_DIR=runs/experiment_elliptic OUT=results/experiment_elliptic/horizon SEEDS=1 \
+#     TAG=_seed1 TEACHERS=0 bash results/experiment_horizon/horizon.sh
 set -euo pipefail
 PY=${PY:-python}
-OUT=results/experiment_horizon
+OUT=${OUT:-results/experiment_horizon}
+RUNS_DIR=${RUNS_DIR:-runs/experiment_horizon}
+SEEDS=${SEEDS:-0}
+TAG=${TAG:-}
+TEACHERS=${TEACHERS:-1}
 RUNS=""
-for object in apple banana flashlight camera lightbulb hammer; do
-  RUNS="$RUNS,runs/experiment_horizon/${object}_synergy_seed0"
+for seed in $SEEDS; do
+  for object in apple banana flashlight camera lightbulb hammer; do
+    RUNS="$RUNS,$RUNS_DIR/${object}_synergy_seed${seed}"
+  done
 done
 RUNS=${RUNS#,}
+teachers=()
+if [[ $TEACHERS == 1 ]]; then teachers=(--teacher_of="$RUNS"); fi
+mkdir -p "$OUT"
 for horizon in 200 1000; do
-  report="$OUT/horizon_${horizon}.md"
+  report="$OUT/horizon_${horizon}${TAG}.md"
   if [[ -f $report ]]; then continue; fi  # finished earlier: resume
-  $PY launch/eval.py --checkpoint="$RUNS" --teacher_of="$RUNS" --run_time_limit=$horizon \
-    --episodes=100 --seed=0 --report="$report.tmp" --pose_plot="$OUT/horizon_${horizon}.png" \
-    2>/dev/null | grep "episodes 100"
+  $PY launch/eval.py --checkpoint="$RUNS" ${teachers[@]+"${teachers[@]}"} \
+    --run_time_limit=$horizon --episodes=100 --seed=0 --report="$report.tmp" \
+    --pose_plot="$OUT/horizon_${horizon}${TAG}.png" 2>/dev/null | grep "episodes 100"
   mv "$report.tmp" "$report"
 done
