@@ -238,7 +238,7 @@ def teacher_table(config: ExperimentConfig) -> str:
         geometry = plan.get("geometry", config.teacher if config.demo_episodes else "—")
         if config.teacher == "lookahead" and chosen:
             geometry = f"per episode among {len(chosen['finalists'])}; best: {geometry}"
-        if bins and config.teacher == "reranked":
+        if bins and config.teacher in teacher_lib.RERANKING:
             geometry = f"{geometry} (rank {bins['overall'] + 1} of the trials)"
         elif bins:
             geometry = (f"per yaw bin ({len(bins['choice'])}), {len(set(bins['choice']))} "
@@ -307,7 +307,7 @@ def figure5(config: ExperimentConfig, path: str):
 
 
 def yaw_bin_figure(config: ExperimentConfig, path: str) -> bool:
-    """Per run of a `binned` or `reranked` teacher: each finalist's success % in each
+    """Per run of a `binned`, `reranked` or `turned` teacher: each finalist's success % in each
     yaw bin of its bin round, the bins' choices framed. False (nothing written) if no
     run has one."""
     panels = []

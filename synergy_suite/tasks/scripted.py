@@ -10,6 +10,7 @@ forearm's weight, so lifting takes its largest command.
 import dataclasses
 from typing import Dict, Optional
 
+import mujoco
 import numpy as np
 from dm_control.utils import inverse_kinematics
 
@@ -44,34 +45,58 @@ def grasp_center(prop) -> np.ndarray:
     return vertices[np.argmin(np.linalg.norm(vertices - com, axis=1))]
 
 
+_POSABLE_JOINTS = adroit.ARM_JOINTS + adroit.WRIST_JOINTS
+
+
+def _posed_copy(physics, hand, joints: Dict[str, float]):
+    """A copy of `physics` with the arm or wrist `joints` (name -> qpos) set."""
+    unknown = sorted(set(joints) - set(_POSABLE_JOINTS))
+    if unknown:
+        raise ValueError(f"joints {unknown} are neither arm nor wrist joints; known: "
+                         f"{', '.join(_POSABLE_JOINTS)}")
+    physics = physics.copy(share_model=True)
+    adr = physics.bind(hand.joints[:len(_POSABLE_JOINTS)]).qposadr
+    for name, value in joints.items():
+        physics.data.qpos[adr[_POSABLE_JOINTS.index(name)]] = value
+    physics.forward()
+    return physics
+
+
 def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
-              fixed: Optional[Dict[str, float]] = None) -> np.ndarray:
+              fixed: Optional[Dict[str, float]] = None,
+              target_quat: Optional[np.ndarray] = None) -> np.ndarray:
     """The 6 arm joint positions that put `S_grasp` at `target`; physics is untouched.
 
     IK over `joints`; the rest keep their positions, or the values in `fixed`
-    (arm joint name -> qpos). Clipped to the joint ranges (dm_control's IK
-    ignores them).
+    (arm or wrist joint name -> qpos: a turned wrist moves the palm). With
+    `target_quat` the palm's orientation is aimed too. Clipped to the joint ranges
+    (dm_control's IK ignores them).
     """
     inplace = bool(fixed)  # the IK may then work on this copy instead of its own
     if fixed:
-        physics = physics.copy(share_model=True)
-        adr = physics.bind(hand.arm_joints).qposadr
-        for name, value in fixed.items():
-            physics.data.qpos[adr[adroit.ARM_JOINTS.index(name)]] = value
-        physics.forward()
+        physics = _posed_copy(physics, hand, fixed)
     result = inverse_kinematics.qpos_from_site_pose(
-        physics, hand.palm_site.full_identifier, target_pos=target,
+        physics, hand.palm_site.full_identifier, target_pos=target, target_quat=target_quat,
         joint_names=[f"{hand.mjcf_model.model}/{j}" for j in joints],
         tol=1e-4, max_steps=200, inplace=inplace)
     arm = physics.bind(hand.arm_joints)
     return np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
 
 
-def reach_error(physics, hand, q, target) -> float:
-    """How far (m) `S_grasp` lands from `target` with the arm at `q`; physics untouched."""
-    physics = physics.copy(share_model=True)
-    physics.data.qpos[physics.bind(hand.arm_joints).qposadr] = q
-    physics.forward()
+def palm_quaternion(physics, hand, q, wrist: Optional[Dict[str, float]] = None) -> np.ndarray:
+    """The palm site's orientation (w, x, y, z) with the arm at `q` and the `wrist`
+    joints (name -> qpos; default: as they are); physics untouched."""
+    physics = _posed_copy(physics, hand, {**dict(zip(adroit.ARM_JOINTS, q)), **(wrist or {})})
+    quaternion = np.empty(4)
+    mujoco.mju_mat2Quat(quaternion, np.asarray(physics.bind(hand.palm_site).xmat, np.float64))
+    return quaternion
+
+
+def reach_error(physics, hand, q, target,
+                wrist: Optional[Dict[str, float]] = None) -> float:
+    """How far (m) `S_grasp` lands from `target` with the arm at `q` and the `wrist`
+    joints (name -> qpos; default: as they are); physics untouched."""
+    physics = _posed_copy(physics, hand, {**dict(zip(adroit.ARM_JOINTS, q)), **(wrist or {})})
     return float(np.linalg.norm(physics.bind(hand.palm_site).xpos - target))
 
 

@@ -73,6 +73,25 @@ class RelocatePlan:
     retries: int = 0
     lift_check: int = 30
     lift_height: float = 0.02
+    # Grasp-aligned plans: the wrist's sideways joint WRJ1 takes as much of the turn as
+    # its range allows (-30 to +10 degrees), ARRy the rest. Why: ARRy pivots 0.5 m behind
+    # the palm, so its turn swings the palm sideways by 0.5 sin(turn) m and ARTx (+-0.25 m)
+    # runs out at turns of 20-40 degrees; the plan then falls back to a smaller turn.
+    # WRJ1 pivots 12 cm behind the palm.
+    wrist_turn: bool = False
+    # Grasp-aligned plans: turn the palm about the vertical and keep its pitch and roll
+    # as at no turn (IK on the palm's orientation over ARRx, ARRy and ARRz). Why: ARRy
+    # turns about the pitched hand's own axis, so a hand turned by 40 degrees also rolls
+    # by about 12 and its fingers close unevenly on a thin handle.
+    level_turn: bool = False
+    # Grasp-aligned plans: the grasp point sits set_back behind the object along the
+    # world's -y (towards the arm), whatever the turn, not along the turned hand. Why:
+    # the palm comes to rest 3-6 cm past its goal along the world's +y (the fingertips
+    # land on the table first), so a set-back along the hand only fits the unturned hand.
+    # With level_turn and wrist_turn it lifts the hammer and flashlight teachers at
+    # turns of -90 to -45 degrees from 3 and 20 % of the episodes to 40 and 67 %
+    # (results/turn_probes).
+    world_set_back: bool = False
 
     def __post_init__(self):
         if not 0 < self.descend_at < self.close_at < self.carry_at:
@@ -88,6 +107,10 @@ class RelocatePlan:
         if self.turned_set_back is not None and not self.align_yaw:
             raise ValueError("turned_set_back sets the set-back by the hand's turn: it needs "
                              "a grasp-aligned plan (align_yaw=True)")
+        for name in ("wrist_turn", "level_turn", "world_set_back"):
+            if getattr(self, name) and not self.align_yaw:
+                raise ValueError(f"{name} turns the hand to the object's yaw: it needs a "
+                                 "grasp-aligned plan (align_yaw=True)")
 
     def set_back_at(self, turn: float) -> float:
         """The set-back (m) for a hand turn of `turn` rad (its size, up to a quarter turn)."""
@@ -197,6 +220,8 @@ class ScriptedRelocatePolicy:
         self._attempt_starts.append(self._episode_step)
         self._fixed, self._placing, self._carrying = None, scripted.PLACING_JOINTS, \
             adroit.ARM_JOINTS
+        self._wrist_turn = self._home[6]  # WRJ1's command
+        self._level_turn = None  # rad the palm turns about the vertical (level turns)
         position, quaternion = task.prop.get_pose(physics)
         rotation = np.empty(9)
         mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
@@ -207,21 +232,50 @@ class ScriptedRelocatePolicy:
             self._set_goal(scripted.solve_arm(physics, hand,
                                               self._grasp_point + [0.0, 0.0, plan.hover]))
             return
-        # The yaw stays fixed from here on; the other joints place and carry.
-        self._placing = tuple(j for j in scripted.PLACING_JOINTS if j != "ARRy")
-        self._carrying = tuple(j for j in adroit.ARM_JOINTS if j != "ARRy")
         full = grasp_yaw(quaternion)
         set_back = plan.set_back_at(full)  # by the turn the object asks for
+        if not plan.level_turn:  # the yaw stays fixed from here on; the others place and carry
+            self._placing = tuple(j for j in scripted.PLACING_JOINTS if j != "ARRy")
+            self._carrying = tuple(j for j in adroit.ARM_JOINTS if j != "ARRy")
         for fraction in np.linspace(1.0, 0.0, plan.yaw_steps + 1):
-            yaw = fraction * full
-            self._fixed = {"ARRy": yaw}
+            turn = fraction * full
+            wrist = {}
+            if plan.wrist_turn:  # WRJ1 takes what it can of the turn, ARRy the rest
+                self._wrist_turn = float(np.clip(turn, *self._ranges[6]))
+                wrist = {"WRJ1": self._wrist_turn}
+            self._fixed = dict(wrist)
+            if plan.level_turn:  # ARRy moves with the others; the palm's orientation is aimed
+                self._level_turn = turn
+            else:
+                self._fixed["ARRy"] = turn - wrist.get("WRJ1", 0.0)
+            behind = 0.0 if plan.world_set_back else turn
             self._grasp_point = center + set_back * np.array(
-                [np.sin(yaw), -np.cos(yaw), 0.0])
+                [np.sin(behind), -np.cos(behind), 0.0])
             hover = self._grasp_point + [0.0, 0.0, plan.hover]
-            q = scripted.solve_arm(physics, hand, hover, self._placing, self._fixed)
-            if scripted.reach_error(physics, hand, q, hover) < plan.reach_tolerance:
+            q = self._solve(hover, self._placing)
+            if scripted.reach_error(physics, hand, q, hover, wrist) < plan.reach_tolerance:
                 break
         self._set_goal(q)
+
+    def _solve(self, target, joints) -> np.ndarray:
+        """The arm joint goal that puts the palm at `target`, by IK over `joints`."""
+        physics, hand = self._env.physics, self._env.task.hand
+        palm_quat = None
+        if self._level_turn is not None:
+            palm_quat = np.empty(4)
+            mujoco.mju_mulQuat(palm_quat, np.array(
+                [np.cos(self._level_turn / 2), 0.0, 0.0, np.sin(self._level_turn / 2)]),
+                self._unturned_palm(target, joints))
+        return scripted.solve_arm(physics, hand, target, joints, self._fixed, palm_quat)
+
+    def _unturned_palm(self, target, joints) -> np.ndarray:
+        """The palm's orientation at `target` with no turn and no roll (ARRy, ARRz and
+        WRJ1 at home): what a level turn turns about the vertical."""
+        physics, hand = self._env.physics, self._env.task.hand
+        home = {"ARRy": 0.0, "ARRz": 0.0, "WRJ1": self._home[6]}
+        q = scripted.solve_arm(physics, hand, target, tuple(j for j in joints if j not in home),
+                               home)
+        return scripted.palm_quaternion(physics, hand, q, {"WRJ1": self._home[6]})
 
     @property
     def attempt_starts(self) -> Tuple[int, ...]:
@@ -253,15 +307,13 @@ class ScriptedRelocatePolicy:
             self._plan_grasp()
         k = self._step
         if k == plan.descend_at:
-            self._set_goal(scripted.solve_arm(physics, hand, self._grasp_point,
-                                              self._placing, self._fixed))
+            self._set_goal(self._solve(self._grasp_point, self._placing))
         if k >= plan.carry_at and (k - plan.carry_at) % plan.replan_every == 0:
             # The object sits where it sits in the hand: carry the palm so the object
             # lands on the target.
             offset = np.array(physics.bind(hand.palm_site).xpos) - task.prop.get_pose(
                 physics)[0]
-            self._set_goal(scripted.solve_arm(physics, hand, self._target + offset,
-                                              self._carrying, self._fixed),
+            self._set_goal(self._solve(self._target + offset, self._carrying),
                            restart_ramp=k == plan.carry_at)
         ramp = min(1.0, (k - self._ramp_start + 1) / plan.ramp_steps)
         feed_forward = self._ramp_from + ramp * (self._goal / scripted.SERVO_RATIO
@@ -271,6 +323,7 @@ class ScriptedRelocatePolicy:
                 self._goal - np.array(physics.bind(hand.arm_joints).qpos))
         closure = np.clip((k - plan.close_at + 1) / (plan.carry_at - plan.close_at), 0.0, 1.0)
         wrist = self._home[6:ARM_AND_WRIST].copy()
+        wrist[0] = self._wrist_turn
         if plan.approach_wrist is not None:
             wrist[1] += (1.0 - closure) * (plan.approach_wrist - wrist[1])
         arm = feed_forward + self._bias

@@ -184,6 +184,37 @@ def test_the_compensated_teacher_tries_compensated_arms_at_every_depth(monkeypat
     assert seen == [selection]
 
 
+def test_the_turned_teacher_also_tries_the_aligned_geometry_turned_level(tmp_path):
+    selection = teacher.SELECTIONS["turned"]
+    assert selection == dataclasses.replace(teacher.SELECTIONS["compensated"],
+                                            level_turns=True)
+    assert teacher.BINNINGS["turned"] == teacher.BINNINGS["reranked"]
+    tiny = dataclasses.replace(_TINY, level_turns=True, gravity_compensation=True)
+    candidates = teacher.candidate_plans(_env("synergy", "relocate_hammer"), tiny)
+    plans = {c["geometry"]: teacher.plan_from(c) for c in candidates}
+    assert sorted(plans) == sorted(f"{g}{w}" for g in (
+        "default", "grasp_aligned", "grasp_aligned_level", "grasp_aligned_level_near")
+        for w in ("", "_wrist_up"))
+    aligned = plans["grasp_aligned"]
+    for name, set_back in (("grasp_aligned_level", aligned.set_back),
+                           ("grasp_aligned_level_near", aligned.set_back - 0.02)):
+        plan = plans[name]
+        assert plan.level_turn and plan.wrist_turn and plan.world_set_back
+        assert plan == dataclasses.replace(aligned, level_turn=True, wrist_turn=True,
+                                           world_set_back=True, set_back=set_back)
+    assert not any(teacher.plan_from(c).level_turn for c in teacher.candidate_plans(
+        _env("synergy", "relocate_hammer"), _TINY))
+    with pytest.raises(ValueError, match="level_near"):
+        teacher.GraspSelection(level_near=0.0)
+    # It teaches like the reranked teacher: the best finalist of its one-bin round.
+    env = _env("joints", "relocate_apple", time_limit=200)
+    no_grasp = scripted_policy.RelocatePlan(gravity_compensation=True, closure=0.0)
+    good = scripted_policy.RelocatePlan(gravity_compensation=True)
+    (tmp_path / teacher.FILE_NAME).write_text(json.dumps(_finalists(env, no_grasp, good)))
+    assert teacher.make_plan(str(tmp_path), env, "turned", seed=0, progress=False,
+                             binning=teacher.YawBinning(episodes=3, bins=1)) == good
+
+
 def test_a_semifinal_ranks_the_finalists_on_all_their_episodes():
     env = _env("synergy_closure")
     selection = teacher.GraspSelection(levels=(0.0, 1.0), screen_episodes=1, finalists=2,

@@ -36,3 +36,22 @@ def test_without_fingers_closing_nothing_is_lifted():
     env = tasks.load("relocate_apple", seed=0, time_limit=1000)
     env.reset()
     assert scripted.top_grasp_and_lift(env, scripted.TopGrasp(closure=0.0)) < 0.01
+
+
+def test_the_arm_solver_poses_the_wrist_it_is_given_and_refuses_other_joints():
+    env = tasks.load("relocate_hammer", seed=0)
+    env.reset()
+    hand = env.task.hand
+    before = env.physics.data.qpos.copy()
+    target = env.task.prop.get_pose(env.physics)[0] + [0.0, -0.08, 0.08]
+    joints = ("ARTx", "ARTz", "ARRx", "ARRz")
+    for wrist in (0.0, -0.4):
+        q = scripted.solve_arm(env.physics, hand, target, joints,
+                               {"ARRy": 0.0, "WRJ1": wrist})
+        # The reach is measured with the same wrist: a turned wrist moves the palm.
+        assert scripted.reach_error(env.physics, hand, q, target, {"WRJ1": wrist}) < 1e-3
+        if wrist:
+            assert scripted.reach_error(env.physics, hand, q, target) > 0.02
+    np.testing.assert_array_equal(env.physics.data.qpos, before)  # physics untouched
+    with pytest.raises(ValueError, match=r"\['FFJ0'\] are neither arm nor wrist joints"):
+        scripted.solve_arm(env.physics, hand, target, joints, {"FFJ0": 0.1})

@@ -2,11 +2,12 @@
 
 import dataclasses
 
+import mujoco
 import numpy as np
 import pytest
 
 from synergy_suite import evaluation, tasks
-from synergy_suite.tasks import adroit, scripted_policy
+from synergy_suite.tasks import adroit, scripted, scripted_policy
 
 
 def _evaluate(space, episodes, seed=0, name="relocate_apple"):
@@ -152,3 +153,111 @@ def test_turned_set_back_moves_the_grasp_point_along_the_hands_turn():
         np.testing.assert_allclose(after, center + turned.set_back_at(turn) * direction(
             yaw_after), atol=1e-9)
         assert turned.set_back_at(turn) < aligned.set_back - 0.01 * abs(turn) / (np.pi / 2)
+
+
+@pytest.mark.parametrize("field", ["wrist_turn", "level_turn", "world_set_back"])
+def test_turn_options_need_a_grasp_aligned_plan(field):
+    with pytest.raises(ValueError, match=f"{field} .* needs a grasp-aligned plan"):
+        scripted_policy.RelocatePlan(**{field: True})
+
+
+def _first_plan(plan, seed, name="relocate_hammer"):
+    """The policy of `plan` after planning the first attempt of episode `seed`, and the
+    full turn that episode's object asks for."""
+    env = tasks.load(name, seed=seed, action_space="synergy")
+    policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+    policy.first_action = policy(env.reset())
+    return env, policy, scripted_policy.grasp_yaw(env.task.prop.get_pose(env.physics)[1])
+
+
+def _palm_axes(env, policy):
+    """The palm site's rotation matrix at the policy's arm goal and wrist turn."""
+    quaternion = scripted.palm_quaternion(env.physics, env.task.hand, policy._goal,
+                                          {"WRJ1": policy._wrist_turn})
+    rotation = np.empty(9)
+    mujoco.mju_quat2Mat(rotation, quaternion)
+    return rotation.reshape(3, 3)
+
+
+def test_wrist_turn_gives_wrj1_what_its_range_allows_and_arry_the_rest():
+    plan = scripted_policy.RelocatePlan.grasp_aligned("hammer", wrist_turn=True)
+    low, high = None, None
+    for seed in range(6):
+        env, policy, full = _first_plan(plan, seed)
+        low, high = env.task.hand.control_ranges(env.physics)[6]
+        turn = policy._fixed["ARRy"] + policy._fixed["WRJ1"]
+        fraction = turn / full
+        assert any(np.isclose(fraction, f) for f in np.linspace(0, 1, plan.yaw_steps + 1))
+        assert policy._wrist_turn == policy._fixed["WRJ1"] == pytest.approx(
+            np.clip(turn, low, high))
+        # The servo follows: WRJ1 reaches its turn while the hand hovers (measured:
+        # within 0.041 rad at its -0.524 limit).
+        timestep = env.step(policy.first_action)
+        for _ in range(40):
+            timestep = env.step(policy(timestep))
+        wrist = env.physics.bind(env.task.hand.joints[6]).qpos[0]
+        assert wrist == pytest.approx(policy._wrist_turn, abs=0.06)
+    assert low < 0 < high
+
+
+def test_level_turn_turns_the_palm_about_the_vertical_only_and_further_than_arry():
+    plain = scripted_policy.RelocatePlan.grasp_aligned("hammer", gravity_compensation=True)
+    level = dataclasses.replace(plain, level_turn=True, wrist_turn=True, world_set_back=True)
+    reached = []
+    for seed in range(6):  # the same episodes under both plans
+        env, policy, full = _first_plan(level, seed)
+        axes = _palm_axes(env, policy)
+        unturned = np.empty(9)
+        mujoco.mju_quat2Mat(unturned, policy._unturned_palm(
+            policy._grasp_point + [0.0, 0.0, level.hover], policy._placing))
+        unturned = unturned.reshape(3, 3)
+        # Turned about the vertical: each palm axis keeps its height, its heading turns.
+        np.testing.assert_allclose(axes[2], unturned[2], atol=0.01)
+        heading = np.arctan2(axes[1, 0], axes[0, 0]) - np.arctan2(unturned[1, 0],
+                                                                   unturned[0, 0])
+        assert heading == pytest.approx(policy._level_turn, abs=np.deg2rad(1.0))
+        _, plain_policy, _ = _first_plan(plain, seed)
+        reached.append((abs(policy._level_turn), abs(plain_policy._fixed["ARRy"])))
+    # Measured on these six episodes: level turns of 34, 37, 34 and -63 degrees where
+    # ARRy alone turns 17, 18, 23 and -42, the same in the other two.
+    assert all(level_turn >= plain_turn - 1e-9 for level_turn, plain_turn in reached)
+    assert sum(level_turn > plain_turn + 0.2 for level_turn, plain_turn in reached) >= 3
+
+
+def test_world_set_back_sets_the_grasp_point_straight_behind_the_object():
+    aligned = scripted_policy.RelocatePlan.grasp_aligned("hammer", level_turn=True)
+    world = dataclasses.replace(aligned, world_set_back=True)
+    for seed in range(3):  # the same episode under both plans
+        _, turned, _ = _first_plan(aligned, seed)
+        _, straight, _ = _first_plan(world, seed)
+        yaw = turned._level_turn
+        center = turned._grasp_point - aligned.set_back * np.array(
+            [np.sin(yaw), -np.cos(yaw), 0.0])
+        np.testing.assert_allclose(straight._grasp_point,
+                                   center + [0.0, -aligned.set_back, 0.0], atol=1e-9)
+
+
+def test_a_level_turn_lifts_the_hammer_where_arry_alone_fails():
+    # Measured with the hammer teacher of results/experiment_elliptic seed 1, its object
+    # put 5 cm ahead with the hand's turn at -60 degrees, elliptic cones: the level
+    # turn relocates it, the plain grasp-aligned plan does not.
+    plain = scripted_policy.RelocatePlan.grasp_aligned(
+        "hammer", gravity_compensation=True, grasp_depth=0.02,
+        grasp_synergy=(0.0, 0.0, 0.0, 1.0))
+    level = dataclasses.replace(plain, level_turn=True, wrist_turn=True,
+                                world_set_back=True)
+    outcomes = []
+    for plan in (plain, level):
+        env = tasks.load("relocate_hammer", seed=0, action_space="synergy",
+                         contact_cone="elliptic")
+        policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+        timestep = env.reset()
+        height = env.task.prop.get_pose(env.physics)[0][2]
+        yaw = np.deg2rad(-60.0)
+        env.task.prop.set_pose(env.physics, position=[0.0, 0.05, height],
+                               quaternion=[np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+        env.physics.forward()
+        while not timestep.last():
+            timestep = env.step(policy(timestep))
+        outcomes.append(env.task.episode_success)
+    assert outcomes == [False, True]

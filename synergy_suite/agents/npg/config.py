@@ -98,7 +98,8 @@ class TrainConfig:
     contact_cone: str = "pyramidal"  # MuJoCo's friction cone (RelocateConfig.contact_cone)
     # The scripted plan that labels demonstrations and DAgger rounds: `default`, or
     # one chosen by trial per run: `selected`, `compensated`, `reranked` (its finalists
-    # replayed on more episodes), or per episode among the compensated finalists,
+    # replayed on more episodes), `turned` (reranked, its trials also turning the hand
+    # level), or per episode among the compensated finalists,
     # `lookahead` or `binned` (agents/npg/teacher.py).
     teacher: str = "default"
     npg: NPGConfig = NPGConfig()

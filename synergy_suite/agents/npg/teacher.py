@@ -27,7 +27,10 @@ object's initial pose gets the finalist that won most of its episodes there
 (tasks/scripted_binned.py). The `reranked` teacher plays the same round with
 one bin: the finalist that won most of its episodes teaches every episode,
 chosen on 96 episodes instead of the final's 24 (the final's winner is often
-not the best finalist).
+not the best finalist). The `turned` teacher is the reranked one whose trials
+also try the grasp-aligned geometry turned level (the palm turned about the
+vertical with WRJ1's help, set back towards the arm), at the grasp-aligned
+set-back and 2 cm nearer: it reaches the long objects at turns ARRy alone cannot.
 """
 
 import dataclasses
@@ -42,7 +45,8 @@ from tqdm import tqdm
 from synergy_suite.agents.npg import acting
 from synergy_suite.fileio import atomic_write
 
-TEACHERS = ("default", "selected", "compensated", "lookahead", "binned", "reranked")
+TEACHERS = ("default", "selected", "compensated", "lookahead", "binned", "reranked",
+            "turned")
 HELP = ("Scripted plan of the demonstrations and DAgger labels: default; selected (per "
         "run, by trial: the default or the grasp-aligned geometry and, in synergy spaces, "
         "the grasp synergy); or compensated (selected among arms that feed their gravity "
@@ -50,7 +54,8 @@ HELP = ("Scripted plan of the demonstrations and DAgger labels: default; selecte
         "one per episode: the first whose simulation from the episode's start succeeds); "
         "or binned (the compensated finalists, one per yaw bin of the object's initial "
         "pose: the one that won most trial episodes in that bin); or reranked (the "
-        "compensated finalist that won most of 96 further episodes).")
+        "compensated finalist that won most of 96 further episodes); or turned (reranked, "
+        "with the grasp-aligned geometry also turned level among the trials).")
 FILE_NAME = "teacher.json"
 _SELECTION_SALT = 7_331  # selection episodes differ from demonstrations and training
 
@@ -73,6 +78,10 @@ class GraspSelection:
     semifinal_episodes: int = 6
     gravity_compensation: bool = False  # of every candidate's arm
     grasp_depths: Tuple[float, ...] = (0.0,)  # m below the grasp centre; one geometry each
+    # Also the grasp-aligned geometry turned level (RelocatePlan.level_turn, wrist_turn,
+    # world_set_back), at its set-back and `level_near` m nearer: two geometries more.
+    level_turns: bool = False
+    level_near: float = 0.02
 
     def __post_init__(self):
         if (len(self.levels) < 1 or self.screen_episodes < 1 or self.finalists < 1
@@ -86,6 +95,8 @@ class GraspSelection:
             raise ValueError(f"levels must lie in [-1, 1], got {self.levels}")
         if len(self.grasp_depths) < 1 or not all(0.0 <= d < 0.1 for d in self.grasp_depths):
             raise ValueError(f"grasp_depths must lie in [0, 0.1) m, got {self.grasp_depths}")
+        if not 0.0 < self.level_near < 0.1:
+            raise ValueError(f"level_near must lie in (0, 0.1) m, got {self.level_near}")
 
 
 # The trials each teacher runs (`default` runs none).
@@ -97,6 +108,7 @@ SELECTIONS = {
 SELECTIONS["lookahead"] = SELECTIONS["compensated"]  # the same trials, every finalist kept
 SELECTIONS["binned"] = SELECTIONS["compensated"]  # the same trials, then a bin round
 SELECTIONS["reranked"] = SELECTIONS["compensated"]
+SELECTIONS["turned"] = dataclasses.replace(SELECTIONS["compensated"], level_turns=True)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,7 +126,9 @@ class YawBinning:
 
 
 # The bin round each teacher plays after its trials (the others play none).
-BINNINGS = {"binned": YawBinning(), "reranked": YawBinning(bins=1)}
+BINNINGS = {"binned": YawBinning(), "reranked": YawBinning(bins=1),
+            "turned": YawBinning(bins=1)}
+RERANKING = ("reranked", "turned")  # one plan for every episode: the bin round's best
 
 
 def check_name(name: str) -> str:
@@ -156,9 +170,14 @@ def candidate_plans(env, selection: GraspSelection = GraspSelection()) -> List[D
         grid = [tuple(p) for p in itertools.product(selection.levels, repeat=size)]
     object_name = env.task.prop.mjcf_model.model
     arm = dict(gravity_compensation=True) if selection.gravity_compensation else {}
-    geometries = {"default": scripted_policy.RelocatePlan(**arm),
-                  "grasp_aligned": scripted_policy.RelocatePlan.grasp_aligned(object_name,
-                                                                              **arm)}
+    aligned = scripted_policy.RelocatePlan.grasp_aligned(object_name, **arm)
+    geometries = {"default": scripted_policy.RelocatePlan(**arm), "grasp_aligned": aligned}
+    if selection.level_turns:
+        level = dataclasses.replace(aligned, level_turn=True, wrist_turn=True,
+                                    world_set_back=True)
+        geometries["grasp_aligned_level"] = level
+        geometries["grasp_aligned_level_near"] = dataclasses.replace(
+            level, set_back=max(0.0, level.set_back - selection.level_near))
     if space.name in ("synergy", "pca"):  # no open hand: also approach with the wrist up
         geometries.update({f"{g}_wrist_up": dataclasses.replace(
             plan, approach_wrist=selection.approach_wrist)
@@ -266,7 +285,7 @@ def _plan_of(name: str, chosen: Dict):
         from synergy_suite.tasks import scripted_lookahead
         return scripted_lookahead.PlanSequence(
             tuple(plan_from(c) for c in ranked_finalists(chosen)))
-    if name == "reranked":
+    if name in RERANKING:
         return plan_from(ranked_finalists(chosen)[int(chosen["yaw_bins"]["overall"])])
     if name == "binned":
         from synergy_suite.tasks import scripted_binned
@@ -283,7 +302,8 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
     default: the teacher's own, SELECTIONS), read back from `workdir` where an
     earlier start chose it; for `lookahead`, the PlanSequence of all finalists;
     for `binned`, the YawBinnedPlan of the bin round (`binning`, default: the
-    teacher's own, BINNINGS); for `reranked`, the bin round's best finalist.
+    teacher's own, BINNINGS); for `reranked` and `turned`, the bin round's best
+    finalist.
 
     The trials are saved before the bin round, so a crash in it keeps them.
     """
