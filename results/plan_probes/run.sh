@@ -48,26 +48,5 @@ for i in "${!PLANS[@]}"; do
   done
 done
 # summary.md: every report's success, overall and by pose, one row per (plan, variant).
-$PY - "$OUT" <<'PYTHON'
-import os, re, sys
-out = sys.argv[1]
-rows = []
-for name in sorted(os.listdir(out)):
-    if not name.endswith(".md"):
-        continue
-    text = open(os.path.join(out, name)).read()
-    tables = [t for t in text.split("\n\n") if t.startswith("| task")]
-    outcome = tables[0].splitlines()[2].strip("| ").split(" | ")
-    pose = tables[1].splitlines()[2].strip("| ").split(" | ")
-    plan, variant = re.match(r"(\w+_s\d)_(\w+)\.md", name).groups()
-    rows.append((plan, variant, outcome[3], outcome[5], *pose[2:]))
-order = ["as_chosen", "close_later", "hover_low", "aim_forward", "no_turn",
-         "turned_set_back"]
-rows.sort(key=lambda r: (r[0], order.index(r[1])))
-lines = ["| plan | variant | success % | no_lift | y -0.15..0 | y 0..0.15 | y 0.15..0.3 "
-         "| turn 0..30 | turn 30..60 | turn 60..90 |", "|---" * 10 + "|"]
-lines += ["| " + " | ".join(r) + " |" for r in rows]
-with open(os.path.join(os.path.dirname(out), "summary.md"), "w") as f:
-    f.write("Success % (episodes) of each plan and variant, 100 episodes, --seed=0.\n\n"
-            + "\n".join(lines) + "\n")
-PYTHON
+$PY launch/summarize_probes.py --reports="$OUT" --out=results/plan_probes/summary.md \
+  --order=as_chosen,close_later,hover_low,aim_forward,no_turn,turned_set_back > /dev/null

@@ -88,9 +88,9 @@ class RelocatePlan:
     # world's -y (towards the arm), whatever the turn, not along the turned hand. Why:
     # the palm comes to rest 3-6 cm past its goal along the world's +y (the fingertips
     # land on the table first), so a set-back along the hand only fits the unturned hand.
-    # With level_turn and wrist_turn it lifts the hammer and flashlight teachers at
-    # turns of -90 to -45 degrees from 3 and 20 % of the episodes to 40 and 67 %
-    # (results/turn_probes).
+    # With level_turn and wrist_turn it lifts the elliptic-cone hammer teachers from 27
+    # and 30 % to 34 and 43 %, and the flashlight ones (set back 6 cm) from 54 and 41 %
+    # to 74 and 65 %; alone or without it, the turns gain little (results/turn_probes).
     world_set_back: bool = False
 
     def __post_init__(self):
