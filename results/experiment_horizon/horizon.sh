@@ -5,7 +5,8 @@
 # the repository root, after the experiment command of README.md:
 #   bash results/experiment_horizon/horizon.sh
 # Other runs: RUNS_DIR (their --workdir), OUT (where the reports go), SEEDS (a space
-# list), TAG (appended to the report names) and TEACHERS=0 (policies only), e.g.
+# list), OBJECTS (a space list; default all six), TAG (appended to the report names) and
+# TEACHERS=0 (policies only), e.g.
 #   RUNS_DIR=runs/experiment_elliptic OUT=results/experiment_elliptic/horizon SEEDS=1 \
 #     TAG=_seed1 TEACHERS=0 bash results/experiment_horizon/horizon.sh
 set -euo pipefail
@@ -15,9 +16,10 @@ RUNS_DIR=${RUNS_DIR:-runs/experiment_horizon}
 SEEDS=${SEEDS:-0}
 TAG=${TAG:-}
 TEACHERS=${TEACHERS:-1}
+OBJECTS=${OBJECTS:-apple banana flashlight camera lightbulb hammer}
 RUNS=""
 for seed in $SEEDS; do
-  for object in apple banana flashlight camera lightbulb hammer; do
+  for object in $OBJECTS; do
     RUNS="$RUNS,$RUNS_DIR/${object}_synergy_seed${seed}"
   done
 done
