@@ -28,25 +28,13 @@ VARIANTS=(
   "no_turn|--plan_override=align_yaw=False"
   "turned_set_back|--plan_override=turned_set_back=-0.02"
 )
-lane=${1:-}
-for i in "${!PLANS[@]}"; do
-  if [[ -n "$lane" && $((i % 2)) -ne $lane ]]; then continue; fi
-  IFS='|' read -r name object flags <<< "${PLANS[$i]}"
-  for variant in "${VARIANTS[@]}"; do
-    IFS='|' read -r vname vflags <<< "$variant"
-    # no_turn and turned_set_back only mean something for a plan that turns the hand
-    if [[ $vname == no_turn || $vname == turned_set_back ]] && [[ $flags != *grasp_aligned* ]]; then
-      continue
-    fi
-    report="$OUT/${name}_${vname}.md"
-    if [[ -f $report ]]; then continue; fi  # finished earlier: resume
-    # shellcheck disable=SC2086
-    $PY launch/eval.py --task="relocate_$object" --policy=scripted --action_space=synergy \
-      --plan_override=gravity_compensation=True $flags $vflags --episodes=100 --seed=0 \
-      --report="$report.tmp" 2>/dev/null | grep "episodes 100"
-    mv "$report.tmp" "$report"
-  done
-done
+skip_variant() {  # VARIANT PLAN_FLAGS
+  # no_turn and turned_set_back only mean something for a plan that turns the hand
+  [[ ($1 == no_turn || $1 == turned_set_back) && $2 != *grasp_aligned* ]]
+}
+# shellcheck source=results/probe_lib.sh
+source "$(dirname "$0")/../probe_lib.sh"
+run_probes "${1:-}"
 # summary.md: every report's success, overall and by pose, one row per (plan, variant).
 $PY launch/summarize_probes.py --reports="$OUT" --out=results/plan_probes/summary.md \
   --order=as_chosen,close_later,hover_low,aim_forward,no_turn,turned_set_back > /dev/null

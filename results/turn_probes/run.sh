@@ -28,23 +28,12 @@ VARIANTS=(
   "level_world|$ALIGNED $LEVEL --plan_override=world_set_back=True"
   "level_world_near|$ALIGNED $LEVEL --plan_override=world_set_back=True --plan_override=set_back=0.06"
 )
-lane=${1:-}
-for i in "${!PLANS[@]}"; do
-  if [[ -n "$lane" && $((i % 2)) -ne $lane ]]; then continue; fi
-  IFS='|' read -r name object flags <<< "${PLANS[$i]}"
-  for variant in "${VARIANTS[@]}"; do
-    IFS='|' read -r vname vflags <<< "$variant"
-    # the hammer plans are grasp-aligned as chosen
-    if [[ $vname == aligned && $flags == *grasp_aligned* ]]; then continue; fi
-    report="$OUT/${name}_${vname}.md"
-    if [[ -f $report ]]; then continue; fi  # finished earlier: resume
-    # shellcheck disable=SC2086
-    $PY launch/eval.py --task="relocate_$object" --policy=scripted --action_space=synergy \
-      --contact_cone=elliptic --plan_override=gravity_compensation=True $flags $vflags \
-      --episodes=100 --seed=0 --report="$report.tmp" 2>/dev/null | grep "episodes 100"
-    mv "$report.tmp" "$report"
-  done
-done
+skip_variant() {  # VARIANT PLAN_FLAGS
+  [[ $1 == aligned && $2 == *grasp_aligned* ]]  # the hammer plans are aligned as chosen
+}
+# shellcheck source=results/probe_lib.sh
+source "$(dirname "$0")/../probe_lib.sh"
+run_probes "${1:-}" --contact_cone=elliptic
 # summary.md: every report's success, overall and by pose, one row per (plan, variant).
 $PY launch/summarize_probes.py --reports="$OUT" --out=results/turn_probes/summary.md \
   --order=as_chosen,aligned,world_set_back,wrist_turn,level_turn,level_world,level_world_near > /dev/null

@@ -1,0 +1,27 @@
+# Sourced by the scripted-plan probe scripts (results/*_probes/run.sh).
+# run_probes LANE [FLAG...]: one `launch/eval.py --report` per (plan, variant) of the
+# caller's PLANS ("name|object|flags") and VARIANTS ("name|flags") into $OUT, 100
+# episodes, --seed=0, with FLAG... and a compensated arm. It skips reports that are
+# already there (resume) and variants the caller's `skip_variant VARIANT PLAN_FLAGS`
+# refuses. LANE (0 or 1, or empty for all) runs every other plan, so two shells can
+# share the work.
+run_probes() {
+  local lane=$1
+  shift
+  local i name object flags variant vname vflags report
+  for i in "${!PLANS[@]}"; do
+    if [[ -n "$lane" && $((i % 2)) -ne $lane ]]; then continue; fi
+    IFS='|' read -r name object flags <<< "${PLANS[$i]}"
+    for variant in "${VARIANTS[@]}"; do
+      IFS='|' read -r vname vflags <<< "$variant"
+      if skip_variant "$vname" "$flags"; then continue; fi
+      report="$OUT/${name}_${vname}.md"
+      if [[ -f $report ]]; then continue; fi  # finished earlier: resume
+      # shellcheck disable=SC2086
+      $PY launch/eval.py --task="relocate_$object" --policy=scripted --action_space=synergy \
+        "$@" --plan_override=gravity_compensation=True $flags $vflags --episodes=100 \
+        --seed=0 --report="$report.tmp" 2>/dev/null | grep "episodes 100"
+      mv "$report.tmp" "$report"
+    done
+  done
+}
