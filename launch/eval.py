@@ -176,6 +176,20 @@ def _teacher_policy(workdir, config, env_factory, env):
     return _expert(env, plan, _plan_overrides(), simulator)
 
 
+def _run_env_factory(run, config, workdir):
+    """The environment recipe of a run; a residual one acts on the plan its teacher
+    chose (never chosen again here: a missing or broken teacher.json is an error)."""
+    from synergy_suite.agents.npg import teacher
+    if config.residual and config.teacher != "default" and not os.path.exists(
+            os.path.join(workdir, teacher.FILE_NAME)):
+        raise app.UsageError(f"{run} is a residual run, but {workdir} holds no "
+                             f"{teacher.FILE_NAME}: the plan its policy corrects is lost")
+    try:
+        return builder.make_env_factory(config, workdir)
+    except teacher.TeacherError as e:
+        raise app.UsageError(str(e)) from e
+
+
 def _video_path(label: str, many: bool):
     """--video, or with several evaluations one file per `label`."""
     video = _VIDEO.value
@@ -219,15 +233,18 @@ def _evaluations():
                 config, horizon = _with_time_limit(config, _RUN_TIME_LIMIT.value)
                 config, cone = _with_contact_cone(config, _CONTACT_CONE.value)
                 horizon += cone  # both say where the run is scored, not what it is
-                # The run's own task, action space and observations (e.g. observe_time).
-                env_factory = builder.make_env_factory(config)
+                workdir = run if os.path.isdir(run) else os.path.dirname(run)
+                if kind == "teacher":  # the plan alone, also of a residual run
+                    config = dataclasses.replace(config, residual=False)
+                # The run's own task, action space and observations (e.g. observe_time);
+                # a residual run's policy acts on its teacher's plan (teacher.json).
+                env_factory = _run_env_factory(run, config, workdir)
                 env = env_factory(seed=_SEED.value)
                 if kind == "policy":
                     sampled = _SAMPLE_LOG_STD.value
                     label = "" if sampled is None else f"  sampled at log-std {sampled:g}"
                     return (config.task, f"policy={run}{label}{horizon}", env,
                             _checkpoint_policy(state, sampled, _SEED.value))
-                workdir = run if os.path.isdir(run) else os.path.dirname(run)
                 return (config.task, f"teacher={config.teacher}  run={run}"
                         f"{_plan_label(_plan_overrides())}{horizon}", env,
                         _teacher_policy(workdir, config, env_factory, env))

@@ -60,6 +60,9 @@ _POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the
                                     "hidden layers (the paper: 64,64).")
 _BC_EPOCHS = flags.DEFINE_integer("bc_epochs", 5, "Epochs of each behaviour-cloning fit "
                                   "(DAPG: 5).")
+_RESIDUAL = flags.DEFINE_bool("residual", False, "Each policy's action is added to its "
+                              "--teacher's plan's (residual policy learning): it starts as "
+                              "the teacher. Without --demo_episodes.")
 
 
 def config_from_flags() -> experiment.ExperimentConfig:
@@ -78,7 +81,7 @@ def config_from_flags() -> experiment.ExperimentConfig:
             min_log_std=_MIN_LOG_STD.value,
             dagger_rounds=_DAGGER_ROUNDS.value, observe_time=_OBSERVE_TIME.value,
             clock_steps=_CLOCK_STEPS.value, contact_cone=_CONTACT_CONE.value,
-            teacher=_TEACHER.value, bc_epochs=_BC_EPOCHS.value,
+            teacher=_TEACHER.value, bc_epochs=_BC_EPOCHS.value, residual=_RESIDUAL.value,
             policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value))
     except ValueError as e:
         raise app.UsageError(str(e))
@@ -103,7 +106,7 @@ def main(argv):
     writer.writeheader()
     writer.writerows(results)
     fileio.atomic_write(os.path.join(_OUT.value, "results.csv"), buffer.getvalue().encode())
-    if config.demo_episodes:
+    if config.demo_episodes or config.residual:
         fileio.atomic_write(os.path.join(_OUT.value, "teachers.md"),
                             experiment.teacher_table(config).encode())
     experiment.figure5(config, os.path.join(_OUT.value, "figure5.png"))

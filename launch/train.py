@@ -69,6 +69,10 @@ _POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the
                                     "hidden layers (the paper: 64,64).")
 _BC_EPOCHS = flags.DEFINE_integer("bc_epochs", 5, "Epochs of each behaviour-cloning fit "
                                   "(DAPG: 5).")
+_RESIDUAL = flags.DEFINE_bool("residual", False, "The policy's action is added to the "
+                              "--teacher's plan's (residual policy learning, our extension): "
+                              "it starts as the teacher. Without --demo_episodes; with "
+                              "--observe_time, as the plan is timed.")
 
 
 def config_from_flags() -> config_lib.TrainConfig:
@@ -85,7 +89,7 @@ def config_from_flags() -> config_lib.TrainConfig:
         checkpoint_every=_CHECKPOINT_EVERY.value, demo_episodes=_DEMOS.value,
         dagger_rounds=_DAGGER_ROUNDS.value, dagger_episodes=_DAGGER_EPISODES.value,
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
-        contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value,
+        contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value, residual=_RESIDUAL.value,
         npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
                                 init_log_std=_INIT_LOG_STD.value,
                                 min_log_std=_MIN_LOG_STD.value, bc_epochs=_BC_EPOCHS.value,
@@ -96,12 +100,16 @@ def main(argv):
     del argv
     try:
         config = config_from_flags()
-        builder.make_env_factory(config)()  # validates names and loads the synergy bundle
+        # Validates names and loads the synergy bundle (before any teacher trials).
+        builder.make_env_factory(dataclasses.replace(config, residual=False))()
     except (ValueError, TypeError) as e:
         raise app.UsageError(str(e)) from e
     workdir = _WORKDIR.value or os.path.join(
         "runs", f"{config.task}_{config.action_space}_seed{config.seed}")
-    env_factory = builder.make_env_factory(config)
+    try:  # a residual run's teacher chooses its plan here, kept in the workdir
+        env_factory = builder.make_env_factory(config, workdir, progress=True)
+    except teacher.TeacherError as e:
+        raise app.UsageError(str(e)) from e
     executor = executors.make(config.executor, env_factory, config.num_actors,
                               config.ray_address)
     try:

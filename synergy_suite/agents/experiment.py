@@ -56,9 +56,14 @@ class ExperimentConfig:
     teacher: str = "default"  # the scripted plan of demonstrations and DAgger labels
     policy_hidden: Tuple[int, ...] = config_lib.NPGConfig.policy_hidden  # the paper's 64, 64
     bc_epochs: int = config_lib.NPGConfig.bc_epochs  # of each cloning fit (DAPG: 5)
+    residual: bool = False  # the policy corrects its teacher's plan (TrainConfig.residual)
 
     def __post_init__(self):
         self.npg_config()  # bad NPG settings fail here, before any run starts
+        if self.residual and (self.demo_episodes or self.teacher == "lookahead"):
+            raise ValueError("a residual policy starts as its teacher: it takes no "
+                             "demonstrations (--demo_episodes=0) and a teacher that follows "
+                             "one plan through an episode (not lookahead)")
         if self.clock_steps < 0:
             raise ValueError(f"clock_steps must be >= 0 (0: time_limit), got {self.clock_steps}")
         from synergy_suite.tasks import relocate  # physics side, only for its names
@@ -91,7 +96,7 @@ class ExperimentConfig:
             eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
             dagger_rounds=self.dagger_rounds, observe_time=self.observe_time,
             clock_steps=self.clock_steps, contact_cone=self.contact_cone,
-            teacher=self.teacher, npg=self.npg_config())
+            teacher=self.teacher, residual=self.residual, npg=self.npg_config())
 
     def run_dir(self, object_name, action_space, seed) -> str:
         return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
@@ -177,7 +182,16 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
                    if config.teacher != "default" else "")
                 + f"; {config.imitation_steps_per_run:,} env steps of demonstrations and "
                 "DAgger on top of the budget)"
-                if config.demo_episodes else "; from scratch")
+                if config.demo_episodes else
+                f"; each policy a residual on its teacher's plan (teacher {config.teacher}"
+                + (", grasp trials"
+                   + (" and the bin round" if config.teacher in teacher_lib.BINNINGS else "")
+                   + " in each run's teacher.json, on top" if config.teacher != "default"
+                   else "")
+                + "; initial log-std "
+                f"{config.init_log_std}, log-std floor {config.min_log_std}"
+                + (", time observed" if config.observe_time else "") + ")"
+                if config.residual else "; from scratch")
              + ". Paper: from scratch, 5000 x 200 x 1000 (10^9 steps), 3 seeds.", ""]
     header = "| object | " + " | ".join(
         f"{a} (ours) | {a} (paper)" if a in ("joints", "synergy") else f"{a} (ours)"
@@ -222,12 +236,13 @@ def teacher_table(config: ExperimentConfig) -> str:
         return "—" if value is None else f"{100 * value:.0f}"
 
     lines = ["| object | action space | seed | teacher plan | grasp synergy | trial steps "
-             "| lookahead steps | demonstrations % | last DAgger round % | clone % "
-             "| final policy % |", "|---" * 11 + "|"]
+             "| lookahead steps | demonstrations % | last DAgger round % "
+             "| clone (residual: start) % | final policy % |", "|---" * 11 + "|"]
     for name, space, seed in config.runs():
         run_dir = config.run_dir(name, space, seed)
         chosen = _read_json(os.path.join(run_dir, "teacher.json"))
         demos = _read_json(os.path.join(run_dir, "demonstrations.json"))
+        start = _read_json(os.path.join(run_dir, training.START_NAME))  # residual runs
         result = _read_json(result_path(run_dir))
         plan = chosen.get("plan", {})
         bins = chosen.get("yaw_bins") if config.teacher in teacher_lib.BINNINGS else None
@@ -235,7 +250,8 @@ def teacher_table(config: ExperimentConfig) -> str:
             plan = teacher_lib.ranked_finalists(chosen)[bins["overall"]]
         synergy = plan.get("grasp_synergy")
         rounds = demos.get("dagger_clone_success_rates") or [None]
-        geometry = plan.get("geometry", config.teacher if config.demo_episodes else "—")
+        geometry = plan.get("geometry", config.teacher if config.demo_episodes
+                            or config.residual else "—")
         if config.teacher == "lookahead" and chosen:
             geometry = f"per episode among {len(chosen['finalists'])}; best: {geometry}"
         if bins and config.teacher in teacher_lib.RERANKING:
@@ -249,7 +265,8 @@ def teacher_table(config: ExperimentConfig) -> str:
             f"{chosen['env_steps']:,}" if chosen else "0",
             f"{demos.get('teacher_simulated_steps', 0):,}",
             percent(demos.get("demo_success_rate")), percent(rounds[-1]),
-            percent(demos.get("clone_eval_success_rate")),
+            percent(demos.get("clone_eval_success_rate",
+                              start.get("start_eval_success_rate"))),
             percent(result.get("success_rate"))]) + " |")
     return "\n".join(lines) + "\n"
 
@@ -359,8 +376,8 @@ def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: i
         run_dir = config.run_dir(object_name, space, config.seeds[0])
         state = training.load_checkpoint(os.path.join(run_dir, training.CHECKPOINT_NAME))
         policy = acting.NumpyPolicy(state["policy"])
-        env = builder.make_env_factory(config.run_config(object_name, space, config.seeds[0]))(
-            seed=seed)  # the run's own observations (e.g. observe_time)
+        env = builder.make_env_factory(config.run_config(object_name, space, config.seeds[0]),
+                                       run_dir)(seed=seed)  # its observations, its plan
         timestep = env.reset()
         shots = set(np.linspace(0, config.time_limit - 1, frames).astype(int).tolist())
         images = []

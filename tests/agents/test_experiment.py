@@ -207,3 +207,29 @@ def test_the_contact_cone_reaches_every_run_s_environment_and_a_bad_one_fails_ea
     assert "friction cones" not in experiment.table2(CONFIG, [])
     default = builder.make_env_factory(CONFIG.run_config("apple", "joints", 0))(seed=0)
     assert default.task.config.contact_cone == "pyramidal"
+
+
+def test_residual_runs_record_their_start_and_draw_their_frames(tmp_path):
+    from synergy_suite.agents.npg import training
+    with pytest.raises(ValueError, match="no demonstrations"):
+        dataclasses.replace(CONFIG, residual=True, demo_episodes=2)
+    config = dataclasses.replace(CONFIG, workdir=str(tmp_path), action_spaces=("synergy",),
+                                 residual=True, observe_time=True)
+    assert config.run_config("apple", "synergy", 0).residual
+    result = experiment.run_one(config, "apple", "synergy", 0, progress=False)
+    run_dir = config.run_dir("apple", "synergy", 0)
+    with open(os.path.join(run_dir, training.START_NAME)) as f:
+        start = json.load(f)["start_eval_success_rate"]
+    table = experiment.table2(config, [result])
+    assert "each policy a residual on its teacher's plan (teacher default;" in table
+    row = experiment.teacher_table(config).splitlines()[2]
+    assert row == (f"| apple | synergy | 0 | default | — | 0 | 0 | — | — | {100 * start:.0f} "
+                   f"| {100 * result['success_rate']:.0f} |")
+    # The strip shows the policy on its plan: the same policy alone moves otherwise.
+    on_plan, alone = tmp_path / "on_plan.png", tmp_path / "alone.png"
+    experiment.frame_strip(config, "apple", str(on_plan), frames=2, size=32)
+    experiment.frame_strip(dataclasses.replace(config, residual=False), "apple", str(alone),
+                           frames=2, size=32)
+    from PIL import Image
+    import numpy as np
+    assert not np.array_equal(np.asarray(Image.open(on_plan)), np.asarray(Image.open(alone)))

@@ -1,6 +1,7 @@
 """Builds the pieces of an NPG run from a TrainConfig."""
 
 import dataclasses
+from typing import Optional
 
 from synergy_suite.agents.npg import acting
 from synergy_suite.agents.npg.config import TrainConfig
@@ -16,21 +17,40 @@ class TaskFactory:
     observe_time: bool = False
     clock_steps: int = 0  # 0: time_limit
     contact_cone: str = "pyramidal"
+    # A scripted plan (tasks.experts.make_expert takes it): the policy's action is a
+    # residual added to the plan's (tasks/residual.py). None: the task's own actions.
+    base_plan: Optional[object] = None
 
     def __call__(self, seed=None):
         from synergy_suite import tasks  # imported in the worker, not at pickling
-        return tasks.load(self.task, seed=seed, time_limit=self.time_limit,
-                          action_space=self.action_space,
-                          synergy_dir=self.synergy_dir or None,
-                          observe_time=self.observe_time,
-                          clock_steps=self.clock_steps or None,
-                          contact_cone=self.contact_cone)
+        env = tasks.load(self.task, seed=seed, time_limit=self.time_limit,
+                         action_space=self.action_space,
+                         synergy_dir=self.synergy_dir or None,
+                         observe_time=self.observe_time,
+                         clock_steps=self.clock_steps or None,
+                         contact_cone=self.contact_cone)
+        if self.base_plan is None:
+            return env
+        from synergy_suite.tasks import residual
+        return residual.ResidualEnvironment(env, self.base_plan)
 
 
-def make_env_factory(config: TrainConfig):
-    return TaskFactory(config.task, config.time_limit, config.action_space,
-                       config.synergy_dir, config.observe_time, config.clock_steps,
-                       config.contact_cone)
+def make_env_factory(config: TrainConfig, workdir: Optional[str] = None,
+                     progress: bool = False):
+    """The run's environment recipe. A residual run's environment runs the plan its
+    teacher chose: read from `workdir` (teacher.json), or chosen there by trial now."""
+    factory = TaskFactory(config.task, config.time_limit, config.action_space,
+                          config.synergy_dir, config.observe_time, config.clock_steps,
+                          config.contact_cone)
+    if not config.residual:
+        return factory
+    if workdir is None:
+        raise ValueError("a residual run acts on its teacher's plan: its environment "
+                         "needs the run's workdir (teacher.json)")
+    from synergy_suite.agents.npg import teacher
+    plan = teacher.make_plan(workdir, factory(), config.teacher, config.seed,
+                             progress=progress)
+    return dataclasses.replace(factory, base_plan=plan)
 
 
 def environment_shapes(env):
@@ -40,5 +60,7 @@ def environment_shapes(env):
 
 def make_learner(config: TrainConfig, obs_dim: int, action_dim: int):
     from synergy_suite.agents.npg import learning  # JAX: the learner side only
-    return learning.NPGLearner(obs_dim, action_dim, config.time_limit, config.npg,
-                               config.seed)
+    npg = config.npg
+    if config.residual:  # a zero residual at the start: the policy is its teacher
+        npg = dataclasses.replace(npg, last_layer_scale=0.0)
+    return learning.NPGLearner(obs_dim, action_dim, config.time_limit, npg, config.seed)

@@ -102,6 +102,10 @@ class TrainConfig:
     # level), or per episode among the compensated finalists,
     # `lookahead` or `binned` (agents/npg/teacher.py).
     teacher: str = "default"
+    # The policy's action is added to the teacher's plan's (tasks/residual.py), and
+    # the policy starts at zero (its last layer zeroed): it starts as the teacher, and
+    # NPG improves the teacher, not its clone. Without demonstrations.
+    residual: bool = False
     npg: NPGConfig = NPGConfig()
 
     def __post_init__(self):
@@ -121,6 +125,12 @@ class TrainConfig:
             raise ValueError("dagger_rounds needs demo_episodes > 0: DAgger refines a clone "
                              "of the demonstrations")
         teacher.check_name(self.teacher)
+        if self.residual and (self.demo_episodes or self.teacher == "lookahead"):
+            raise ValueError(
+                "a residual policy starts as its teacher: it takes no demonstrations "
+                "(they would teach it the residual zero) and a teacher that follows one "
+                f"plan through an episode (not lookahead); got demo_episodes="
+                f"{self.demo_episodes}, teacher={self.teacher!r}")
         if self.executor not in ("local", "process", "ray"):
             raise ValueError(f"executor must be local, process or ray, got {self.executor!r}")
 

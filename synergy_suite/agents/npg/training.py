@@ -26,6 +26,7 @@ from synergy_suite.agents.npg.config import NPGConfig, TrainConfig
 
 CHECKPOINT_VERSION = 1
 CHECKPOINT_NAME = "checkpoint.pkl"
+START_NAME = "start.json"  # a residual run's policy before NPG (its teacher), scored
 _EVAL_SALT = 7_919  # separates evaluation seeds from training seeds
 
 
@@ -83,7 +84,9 @@ class TrainingLoop:
                  executor: Optional[executors_lib.Executor] = None,
                  progress: bool = True):
         self._config, self._workdir, self._progress = config, workdir, progress
-        self._env_factory = env_factory or builder.make_env_factory(config)
+        # A residual run's teacher chooses its plan here (trials, kept in teacher.json).
+        self._env_factory = env_factory or builder.make_env_factory(config, workdir,
+                                                                    progress)
         env = self._env_factory()
         self._obs_dim, self._action_dim = builder.environment_shapes(env)
         self._learner = builder.make_learner(config, self._obs_dim, self._action_dim)
@@ -95,6 +98,20 @@ class TrainingLoop:
         resumed = self._restore_if_present()
         if config.demo_episodes:
             self._use_demonstrations(env, warm_start=not resumed)
+        if config.residual and not resumed:
+            self._evaluate_start()
+
+    def _evaluate_start(self):
+        """A residual run's zero policy, which is its teacher's plan, scored as the final
+        policy will be (iteration 0's seeds), so the NPG phase's share is visible."""
+        rate, mean_return = evaluate_snapshot(
+            self._executor, self._learner.get_variables(["policy"])[0], self._config, 0)
+        logging.info("the residual policy starts from its teacher: %.0f %% success on %d "
+                     "evaluation episodes", 100 * rate, self._config.eval_episodes)
+        atomic_write(os.path.join(self._workdir, START_NAME), json.dumps(
+            dict(start_eval_success_rate=rate, start_eval_return=mean_return),
+            indent=1).encode())
+        self.checkpoint()
 
     @property
     def learner(self):

@@ -1,0 +1,144 @@
+"""Residual runs: the policy starts as its teacher's plan, trains, resumes, evaluates."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from synergy_suite import evaluation
+from synergy_suite.agents import executors
+from synergy_suite.agents.npg import acting, builder, teacher, training
+from synergy_suite.agents.npg.config import TrainConfig
+from synergy_suite.tasks import residual, scripted_policy
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _config(**overrides):
+    return TrainConfig(**{**dict(
+        task="relocate_banana", action_space="synergy", seed=4, iterations=2,
+        episodes_per_iteration=2, time_limit=30, executor="local", eval_every=1,
+        eval_episodes=2, observe_time=True, teacher="selected", residual=True,
+        checkpoint_every=1), **overrides})
+
+
+def _workdir_with_plan(path, index=-1):
+    """A workdir whose teacher.json holds candidate `index` (default: aligned, z = 1)."""
+    config = _config(residual=False)
+    candidate = teacher.candidate_plans(builder.make_env_factory(config)())[index]
+    os.makedirs(path, exist_ok=True)
+    with open(os.path.join(path, teacher.FILE_NAME), "w") as f:
+        json.dump({"plan": candidate}, f)
+    return teacher.plan_from(candidate)
+
+
+@pytest.mark.parametrize("overrides,message", [
+    (dict(demo_episodes=2), "takes no demonstrations"),
+    (dict(teacher="lookahead"), "not lookahead")])
+def test_a_residual_run_refuses_demonstrations_and_the_lookahead_teacher(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        _config(**overrides)
+
+
+def test_the_environment_acts_on_the_plan_in_the_workdir(tmp_path):
+    with pytest.raises(ValueError, match="needs the run's workdir"):
+        builder.make_env_factory(_config())
+    plan = _workdir_with_plan(str(tmp_path))
+    factory = builder.make_env_factory(_config(), str(tmp_path))
+    assert factory.base_plan == plan
+    env = factory()
+    assert isinstance(env, residual.ResidualEnvironment) and env.plan == plan
+    assert not isinstance(builder.make_env_factory(_config(residual=False))(),
+                          residual.ResidualEnvironment)
+
+
+def test_the_policy_starts_at_zero_so_the_run_starts_as_its_teacher(tmp_path):
+    plan = _workdir_with_plan(str(tmp_path))
+    config = _config()
+    factory = builder.make_env_factory(config, str(tmp_path))
+    loop = training.TrainingLoop(config, str(tmp_path), factory,
+                                 executors.LocalExecutor(factory), progress=False)
+    with open(tmp_path / training.START_NAME) as f:
+        start = json.load(f)
+    # The start is the plan's own score on the evaluation episodes of iteration 0.
+    plain = builder.make_env_factory(_config(residual=False))()
+    expert = scripted_policy.ScriptedRelocatePolicy(plain, plan)
+    returns, successes = [], []
+    for seed in acting.episode_seeds(config.seed + training._EVAL_SALT, 0, 2):
+        acting.seed_environment(plain, seed)
+        timestep, total = plain.reset(), 0.0
+        while not timestep.last():
+            timestep = plain.step(expert(timestep))
+            total += timestep.reward
+        returns.append(total)
+        successes.append(plain.task.episode_success)
+    assert start["start_eval_return"] == pytest.approx(np.mean(returns), abs=1e-12)
+    assert start["start_eval_success_rate"] == np.mean(successes)
+    snapshot = loop.learner.get_variables(["policy"])[0]
+    np.testing.assert_array_equal(snapshot["weights"][-1][0], 0.0)
+    obs_dim = builder.environment_shapes(factory())[0]
+    np.testing.assert_array_equal(acting.NumpyPolicy(snapshot).mean(np.ones(obs_dim)), 0.0)
+    loop.run()
+    loop.close()
+    moved = loop.learner.get_variables(["policy"])[0]["weights"][-1][0]
+    assert np.abs(moved).max() > 0  # NPG changed the residual
+    assert len(loop.history) == 2
+
+
+def test_an_interrupted_residual_run_resumes_to_the_same_numbers(tmp_path):
+    def run(workdir, stop_after=None):
+        _workdir_with_plan(workdir)
+        config = _config()
+        factory = builder.make_env_factory(config, workdir)
+        loop = training.TrainingLoop(config, workdir, factory,
+                                     executors.LocalExecutor(factory), progress=False)
+        history = loop.run(stop_after=stop_after)
+        loop.close()
+        return history
+
+    whole = run(str(tmp_path / "whole"))
+    run(str(tmp_path / "cut"), stop_after=1)
+    start = os.path.getmtime(tmp_path / "cut" / training.START_NAME)
+    resumed = run(str(tmp_path / "cut"))
+    assert os.path.getmtime(tmp_path / "cut" / training.START_NAME) == start  # not redone
+    assert [r["mean_return"] for r in resumed] == [r["mean_return"] for r in whole]
+    assert [r["eval_return"] for r in resumed] == [r["eval_return"] for r in whole]
+
+
+def _eval(*args):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "launch", "eval.py"), *args],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+
+
+def test_eval_scores_a_residual_policy_on_its_plan_and_the_plan_alone(tmp_path):
+    run = str(tmp_path / "run")
+    plan = _workdir_with_plan(run)
+    config = _config(iterations=1)
+    factory = builder.make_env_factory(config, run)
+    loop = training.TrainingLoop(config, run, factory, executors.LocalExecutor(factory),
+                                 progress=False)
+    loop.run()
+    loop.close()
+    result = _eval(f"--checkpoint={run}", f"--teacher_of={run}", "--episodes=2")
+    assert result.returncode == 0, result.stderr
+    policy_line, teacher_line = [l for l in result.stdout.splitlines() if "episodes 2" in l]
+    # The policy line: the trained residual on the plan, in the residual environment.
+    env = factory(seed=0)
+    state = training.load_checkpoint(os.path.join(run, training.CHECKPOINT_NAME))
+    policy = acting.NumpyPolicy(state["policy"])
+    expected = evaluation.evaluate(
+        env, lambda t: policy.mean(acting.flatten_observation(t.observation)), episodes=2,
+        progress=False)
+    assert policy_line.endswith(expected.summary())
+    # The teacher line: the plan alone, in the plain environment.
+    plain = builder.make_env_factory(_config(residual=False))(seed=0)
+    alone = evaluation.evaluate(plain, scripted_policy.ScriptedRelocatePolicy(plain, plan),
+                                episodes=2, progress=False)
+    assert teacher_line.endswith(alone.summary())
+    os.unlink(os.path.join(run, teacher.FILE_NAME))
+    lost = _eval(f"--checkpoint={run}", "--episodes=1")
+    assert lost.returncode != 0 and "the plan its policy corrects is lost" in lost.stderr
+    assert "Traceback" not in lost.stderr
