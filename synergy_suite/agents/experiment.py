@@ -242,7 +242,6 @@ def teacher_table(config: ExperimentConfig) -> str:
         run_dir = config.run_dir(name, space, seed)
         chosen = _read_json(os.path.join(run_dir, "teacher.json"))
         demos = _read_json(os.path.join(run_dir, "demonstrations.json"))
-        start = _read_json(os.path.join(run_dir, training.START_NAME))  # residual runs
         result = _read_json(result_path(run_dir))
         plan = chosen.get("plan", {})
         bins = chosen.get("yaw_bins") if config.teacher in teacher_lib.BINNINGS else None
@@ -265,26 +264,36 @@ def teacher_table(config: ExperimentConfig) -> str:
             f"{chosen['env_steps']:,}" if chosen else "0",
             f"{demos.get('teacher_simulated_steps', 0):,}",
             percent(demos.get("demo_success_rate")), percent(rounds[-1]),
-            percent(demos.get("clone_eval_success_rate",
-                              start.get("start_eval_success_rate"))),
+            percent(start_success_rate(run_dir)),
             percent(result.get("success_rate"))]) + " |")
     return "\n".join(lines) + "\n"
 
 
+def start_success_rate(run_dir: str):
+    """The deterministic policy's success before NPG (iteration 0's evaluation
+    episodes): the clone of a run with demonstrations, a residual run's teacher; None
+    for a run from scratch."""
+    demos = _read_json(os.path.join(run_dir, "demonstrations.json"))
+    start = _read_json(os.path.join(run_dir, training.START_NAME))
+    return demos.get("clone_eval_success_rate", start.get("start_eval_success_rate"))
+
+
 def figure5(config: ExperimentConfig, path: str):
     """Per action space: mean +- std over objects and seeds of the sampled return and
-    success, and of the deterministic evaluation's success, against env steps."""
+    success, and of the deterministic evaluation's success, against env steps (from 0,
+    the clone's or the teacher's, where every run has a start)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     figure, (ax_return, ax_success, ax_eval) = plt.subplots(1, 3, figsize=(16, 4))
     for k, space in enumerate(config.action_spaces):
-        curves = []
+        curves, starts = [], []
         for name in config.objects:
             for seed in config.seeds:
                 run_dir = config.run_dir(name, space, seed)
                 if os.path.exists(os.path.join(run_dir, "progress.csv")):
                     curves.append(load_history(run_dir))
+                    starts.append(start_success_rate(run_dir))
         if not curves:
             continue
         length = min(len(c) for c in curves)
@@ -298,6 +307,8 @@ def figure5(config: ExperimentConfig, path: str):
         # The deterministic policy, as Table 2 scores it, at each evaluation.
         evaluated = [[(r["env_steps"], r["eval_success_rate"]) for r in c[:length]
                       if np.isfinite(r["eval_success_rate"])] for c in curves]
+        if all(s is not None for s in starts):  # where NPG started: the clone or teacher
+            evaluated = [[(0.0, s)] + e for s, e in zip(starts, evaluated)]
         points = min(len(e) for e in evaluated)
         if points:
             values = 100 * np.array([[v for _, v in e[:points]] for e in evaluated])

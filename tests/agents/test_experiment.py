@@ -220,6 +220,10 @@ def test_residual_runs_record_their_start_and_draw_their_frames(tmp_path):
     run_dir = config.run_dir("apple", "synergy", 0)
     with open(os.path.join(run_dir, training.START_NAME)) as f:
         start = json.load(f)["start_eval_success_rate"]
+    assert experiment.start_success_rate(run_dir) == start
+    assert experiment.start_success_rate(str(tmp_path / "nowhere")) is None
+    experiment.figure5(config, str(tmp_path / "figure5.png"))  # its curve starts at 0 steps
+    assert (tmp_path / "figure5.png").stat().st_size > 10_000
     table = experiment.table2(config, [result])
     assert "each policy a residual on its teacher's plan (teacher default;" in table
     row = experiment.teacher_table(config).splitlines()[2]
