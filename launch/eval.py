@@ -82,8 +82,9 @@ _SCRIPTED_PLAN = flags.DEFINE_enum(
     "as the grasp data did (RelocatePlan.grasp_aligned).")
 _PLAN_OVERRIDE = flags.DEFINE_multi_string(
     "plan_override", [], "FIELD=VALUE (a Python literal) replacing a field of the scripted "
-    "plan (tasks/scripted_policy.RelocatePlan) of --policy=scripted and of every "
-    "--teacher_of run, e.g. --plan_override=hover=0.05 "
+    "plan (tasks/scripted_policy.RelocatePlan) of --policy=scripted, of every "
+    "--teacher_of run and of the plan every residual --checkpoint acts on, e.g. "
+    "--plan_override=hover=0.05 --plan_override=retries=6 "
     "--plan_override='grasp_synergy=(-1, 1, -1, 1)'. Repeatable.")
 _POSE_PLOT = flags.DEFINE_string("pose_plot", None, "Also plot every line's success by the "
                                  "object's initial pose (how far forward it starts, how far "
@@ -104,12 +105,22 @@ def _plan_label(overrides) -> str:
     return f"  plan {experts.describe_overrides(overrides)}" if overrides else ""
 
 
+def _overridden(plan, overrides):
+    """`plan` with `overrides`; a plan they break is a usage error."""
+    from synergy_suite.tasks import experts
+    try:
+        return experts.override_plan(plan, overrides)
+    except ValueError as e:
+        raise app.UsageError(f"the scripted plan with --plan_override: {e}") from e
+
+
 def _expert(env, plan, overrides, simulator=None):
     """The scripted expert of `plan` with `overrides`; a plan they break, or one that
     does not fit the action space, is a usage error."""
     from synergy_suite.tasks import experts
+    plan = _overridden(plan, overrides)
     try:
-        return experts.make_expert(env, experts.override_plan(plan, overrides), simulator)
+        return experts.make_expert(env, plan, simulator)
     except ValueError as e:
         raise app.UsageError(f"the scripted plan with --plan_override: {e}") from e
 
@@ -239,10 +250,19 @@ def _evaluations():
                 # The run's own task, action space and observations (e.g. observe_time);
                 # a residual run's policy acts on its teacher's plan (teacher.json).
                 env_factory = _run_env_factory(run, config, workdir)
+                on_plan = kind == "policy" and config.residual and _PLAN_OVERRIDE.value
+                if on_plan:  # the residual policy on the changed plan
+                    env_factory = dataclasses.replace(env_factory, base_plan=_overridden(
+                        env_factory.base_plan, _plan_overrides()))
+                elif kind == "policy" and _PLAN_OVERRIDE.value and not _TEACHER_OF.value:
+                    raise app.UsageError(
+                        f"--plan_override changes a scripted plan, but {run} is not a "
+                        "residual run (its policy acts alone) and no --teacher_of is given")
                 env = env_factory(seed=_SEED.value)
                 if kind == "policy":
                     sampled = _SAMPLE_LOG_STD.value
                     label = "" if sampled is None else f"  sampled at log-std {sampled:g}"
+                    label += _plan_label(_plan_overrides()) if on_plan else ""
                     return (config.task, f"policy={run}{label}{horizon}", env,
                             _checkpoint_policy(state, sampled, _SEED.value))
                 return (config.task, f"teacher={config.teacher}  run={run}"
@@ -277,9 +297,9 @@ def main(argv):
     if _SAMPLE_LOG_STD.value is not None and not np.isfinite(_SAMPLE_LOG_STD.value):
         raise app.UsageError(f"--sample_log_std must be finite, got {_SAMPLE_LOG_STD.value}")
     scripted = _POLICY.value == "scripted" and not (_CHECKPOINT.value or _TEACHER_OF.value)
-    if _PLAN_OVERRIDE.value and not (scripted or _TEACHER_OF.value):
+    if _PLAN_OVERRIDE.value and not (scripted or _TEACHER_OF.value or _CHECKPOINT.value):
         raise app.UsageError("--plan_override changes a scripted plan: give "
-                             "--policy=scripted or --teacher_of")
+                             "--policy=scripted, --teacher_of or a residual --checkpoint")
     if _SCRIPTED_PLAN.value != "default" and not scripted:
         raise app.UsageError("--scripted_plan chooses the geometry of --policy=scripted "
                              "(without --checkpoint or --teacher_of)")

@@ -1,5 +1,6 @@
 """Residual runs: the policy starts as its teacher's plan, trains, resumes, evaluates."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -138,6 +139,29 @@ def test_eval_scores_a_residual_policy_on_its_plan_and_the_plan_alone(tmp_path):
     alone = evaluation.evaluate(plain, scripted_policy.ScriptedRelocatePolicy(plain, plan),
                                 episodes=2, progress=False)
     assert teacher_line.endswith(alone.summary())
+    # --plan_override changes the plan the policy acts on (e.g. re-grasps at a longer
+    # horizon), labelled; the same change on the teacher line.
+    changed = _eval(f"--checkpoint={run}", f"--teacher_of={run}", "--episodes=2",
+                    "--plan_override=hover=0.02")
+    assert changed.returncode == 0, changed.stderr
+    policy_line, teacher_line = [l for l in changed.stdout.splitlines() if "episodes 2" in l]
+    assert f"policy={run}  plan hover=0.02  episodes 2" in policy_line
+    lower = dataclasses.replace(plan, hover=0.02)
+    on_lower = evaluation.evaluate(
+        residual.ResidualEnvironment(builder.make_env_factory(_config(residual=False))(
+            seed=0), lower),
+        lambda t: policy.mean(acting.flatten_observation(t.observation)), episodes=2,
+        progress=False)
+    assert policy_line.endswith(on_lower.summary())
+    assert on_lower.summary() != expected.summary()
+    plain = builder.make_env_factory(_config(residual=False))(seed=0)
+    alone_lower = evaluation.evaluate(
+        plain, scripted_policy.ScriptedRelocatePolicy(plain, lower), episodes=2,
+        progress=False)
+    assert teacher_line.endswith(alone_lower.summary())
+    broken = _eval(f"--checkpoint={run}", "--episodes=1", "--plan_override=close_at=1")
+    assert broken.returncode != 0 and "need 0 < descend_at < close_at" in broken.stderr
+    assert "Traceback" not in broken.stderr
     os.unlink(os.path.join(run, teacher.FILE_NAME))
     lost = _eval(f"--checkpoint={run}", "--episodes=1")
     assert lost.returncode != 0 and "the plan its policy corrects is lost" in lost.stderr

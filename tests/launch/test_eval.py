@@ -140,7 +140,8 @@ def test_eval_runs_the_grasp_aligned_scripted_plan_with_overrides():
 
 @pytest.mark.parametrize("args,message", [
     (["--policy=random", "--plan_override=hover=0.1"],
-     "--plan_override changes a scripted plan: give --policy=scripted or --teacher_of"),
+     "--plan_override changes a scripted plan: give --policy=scripted, --teacher_of or a "
+     "residual --checkpoint"),
     (["--policy=random", "--scripted_plan=grasp_aligned"],
      "--scripted_plan chooses the geometry of --policy=scripted"),
     (["--policy=scripted", "--plan_override=hovr=0.1"], "no plan field 'hovr'"),
@@ -234,6 +235,10 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     broken = _run(f"--teacher_of={run}", "--episodes=1", "--plan_override=close_at=1")
     assert broken.returncode != 0 and "need 0 < descend_at < close_at" in broken.stderr
     assert "Traceback" not in broken.stderr
+    # A cloned policy has no plan to change: alone, the override is refused.
+    alone = _run(f"--checkpoint={run}", "--episodes=1", "--plan_override=hover=0.02")
+    assert alone.returncode != 0 and "is not a residual run" in alone.stderr
+    assert "Traceback" not in alone.stderr
 
     # Sampled: a vanishing log-std acts as the mean does, a wide one does not.
     mean_line = lines[0].split(f"policy={run}")[1]
