@@ -1,0 +1,70 @@
+"""Draws probes.png from the reports in probes/: per object, the plan alone with
+re-grasps, the residual policy on it (mean over seeds, each seed a dot) and the paper.
+
+    python results/experiment_residual_retries/plot.py
+"""
+
+import collections
+import os
+import re
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from synergy_suite import fileio  # noqa: E402
+from synergy_suite.agents import experiment  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OBJECTS = ("apple", "banana", "flashlight", "camera", "lightbulb", "hammer")
+
+
+def success_rates(folder):
+    """{object: {"policy": [% per seed], "teacher": [...]}} from eval.py --report files."""
+    rates = collections.defaultdict(lambda: collections.defaultdict(list))
+    for name in sorted(os.listdir(folder)):
+        if not name.endswith(".md"):
+            continue
+        with open(os.path.join(folder, name)) as f:
+            rows = f.read().split("\n\n")[0].splitlines()[2:]
+        for row in rows:
+            cells = [c.strip() for c in row.strip("| ").split(" | ")]
+            task, line, success = cells[0], cells[1], float(cells[3])
+            kind = re.match(r"(policy|teacher)=", line).group(1)
+            rates[task.removeprefix("relocate_")][kind].append(success)
+    return rates
+
+
+def main():
+    rates = success_rates(os.path.join(HERE, "probes"))
+    x = np.arange(len(OBJECTS))
+    fig, ax = plt.subplots(figsize=(9, 4))
+    bars = (("teacher", "plan alone, 6 re-grasps", "tab:gray", -0.27),
+            ("policy", "residual policy on it", "tab:blue", 0.0))
+    for kind, label, colour, shift in bars:
+        values = [rates[o][kind] for o in OBJECTS]
+        ax.bar(x + shift, [np.mean(v) for v in values], 0.27, color=colour, label=label)
+        for i, v in enumerate(values):
+            ax.plot(np.full(len(v), x[i] + shift), v, "k.", ms=4)
+    paper = [experiment.PAPER_TABLE2[o]["synergy"][0] for o in OBJECTS]
+    ax.bar(x + 0.27, paper, 0.27, color="tab:orange", label="synergy (paper)")
+    means = [np.mean([np.mean(rates[o]["policy"]) for o in OBJECTS]),
+             np.mean(paper)]
+    ax.set_xticks(x, OBJECTS)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("success % (100 episodes, 1000 steps)")
+    ax.set_title(f"Residual policies on re-grasping plans: {means[0]:.1f} % mean of object "
+                 f"means (paper {means[1]:.2f} %); dots: seeds")
+    ax.legend(loc="lower left", fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    with fileio.atomic_output(os.path.join(HERE, "probes.png")) as path:
+        fig.savefig(path, format="png", dpi=100)
+    plt.close(fig)
+    print("wrote", os.path.join(HERE, "probes.png"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The probes of results/experiment_residual_retries/README.md: each residual policy of
+# results/experiment_residual/ (seed 0, six objects) and results/experiment_residual_turned/
+# (hammer seeds 0-2 at 800k NPG steps, flashlight seed 0) and the seed-1 runs of the first's
+# command (camera, light bulb, apple, banana), trained at 200 steps, scored at
+# the paper's 1000 steps on its plan with 6 re-grasps (RelocatePlan.retries), beside that
+# plan alone; 100 episodes (--seed=0: the same episodes for both lines of a run).
+# Usage, from the repository root, after those runs: bash probes.sh [LANE]
+# LANE (0 or 1) runs every other run, so two shells can share the work.
+set -euo pipefail
+PY=${PY:-python}
+OUT=results/experiment_residual_retries/probes
+mkdir -p "$OUT"
+RUNS=(
+  runs/experiment_residual/camera_synergy_seed0
+  runs/experiment_residual_turned/flashlight_synergy_seed0
+  runs/experiment_residual/lightbulb_synergy_seed0
+  runs/experiment_residual_turned/hammer_synergy_seed0
+  runs/experiment_residual/apple_synergy_seed0
+  runs/experiment_residual/banana_synergy_seed0
+  runs/experiment_residual_turned/hammer_synergy_seed1
+  runs/experiment_residual_turned/hammer_synergy_seed2
+  runs/experiment_residual/camera_synergy_seed1
+  runs/experiment_residual/lightbulb_synergy_seed1
+  runs/experiment_residual/apple_synergy_seed1
+  runs/experiment_residual/banana_synergy_seed1
+)
+LANE=${1:-}
+for i in "${!RUNS[@]}"; do
+  if [[ -n "$LANE" && $((i % 2)) -ne $LANE ]]; then continue; fi
+  run=${RUNS[$i]}
+  name=$(basename "$(dirname "$run")")_$(basename "$run")
+  "$PY" launch/eval.py --checkpoint="$run" --teacher_of="$run" --run_time_limit=1000 \
+    --plan_override=retries=6 --episodes=100 --seed=0 --report="$OUT/$name.md"
+done
