@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The probes of results/experiment_residual_retries/README.md: each residual policy of
 # results/experiment_residual/ (seed 0, six objects) and results/experiment_residual_turned/
-# (hammer seeds 0-2 at 800k NPG steps, flashlight seed 0) and the seed-1 runs of the first's
-# command (camera, light bulb, apple, banana), trained at 200 steps, scored at
-# the paper's 1000 steps on its plan with 6 re-grasps (RelocatePlan.retries), beside that
-# plan alone; 100 episodes (--seed=0: the same episodes for both lines of a run).
+# (hammer seeds 0-2 at 800k NPG steps, flashlight seed 0) and the first's command's runs
+# with seed 1 (camera, light bulb, apple, banana) and seed 2 (camera, light bulb), all
+# trained at 200 steps, scored at the paper's 1000 steps on its plan with 6 re-grasps
+# (RelocatePlan.retries), beside that plan alone; 100 episodes (--seed=0: the same episodes
+# for both lines of a run).
 # Usage, from the repository root, after those runs: bash probes.sh [LANE]
 # LANE (0 or 1) runs every other run, so two shells can share the work.
 set -euo pipefail
@@ -24,6 +25,8 @@ RUNS=(
   runs/experiment_residual/lightbulb_synergy_seed1
   runs/experiment_residual/apple_synergy_seed1
   runs/experiment_residual/banana_synergy_seed1
+  runs/experiment_residual/camera_synergy_seed2
+  runs/experiment_residual/lightbulb_synergy_seed2
 )
 LANE=${1:-}
 for i in "${!RUNS[@]}"; do
