@@ -254,10 +254,6 @@ def _evaluations():
                 if on_plan:  # the residual policy on the changed plan
                     env_factory = dataclasses.replace(env_factory, base_plan=_overridden(
                         env_factory.base_plan, _plan_overrides()))
-                elif kind == "policy" and _PLAN_OVERRIDE.value and not _TEACHER_OF.value:
-                    raise app.UsageError(
-                        f"--plan_override changes a scripted plan, but {run} is not a "
-                        "residual run (its policy acts alone) and no --teacher_of is given")
                 env = env_factory(seed=_SEED.value)
                 if kind == "policy":
                     sampled = _SAMPLE_LOG_STD.value
@@ -300,6 +296,12 @@ def main(argv):
     if _PLAN_OVERRIDE.value and not (scripted or _TEACHER_OF.value or _CHECKPOINT.value):
         raise app.UsageError("--plan_override changes a scripted plan: give "
                              "--policy=scripted, --teacher_of or a residual --checkpoint")
+    if _PLAN_OVERRIDE.value and not (scripted or _TEACHER_OF.value):
+        for run in _CHECKPOINT.value:  # refused before any evaluation, not after some
+            if not _run_config(run)[0].residual:
+                raise app.UsageError(
+                    f"--plan_override changes a scripted plan, but {run} is not a "
+                    "residual run (its policy acts alone) and no --teacher_of is given")
     if _SCRIPTED_PLAN.value != "default" and not scripted:
         raise app.UsageError("--scripted_plan chooses the geometry of --policy=scripted "
                              "(without --checkpoint or --teacher_of)")
