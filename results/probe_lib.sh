@@ -1,4 +1,4 @@
-# Sourced by the scripted-plan probe scripts (results/*_probes/run.sh).
+# Sourced by the probe scripts (results/*_probes/run.sh, results/experiment_*/probes.sh).
 # run_probes LANE [FLAG...]: one `launch/eval.py --report` per (plan, variant) of the
 # caller's PLANS ("name|object|flags") and VARIANTS ("name|flags") into $OUT, 100
 # episodes, --seed=0, with FLAG... and a compensated arm. It skips reports that are
@@ -23,5 +23,23 @@ run_probes() {
         --seed=0 --report="$report.tmp" 2>/dev/null | grep "episodes 100"
       mv "$report.tmp" "$report"
     done
+  done
+}
+
+# probe_residual_runs OUT LANE RUN...: each residual RUN's policy beside its plan alone, at
+# the paper's 1000 steps with 6 re-grasps (RelocatePlan.retries), 100 episodes (--seed=0:
+# the same episodes for both lines), into OUT/EXPERIMENT_RUN.md. LANE (0 or 1, or empty for
+# all) runs every other run, so two shells can share the work.
+probe_residual_runs() {
+  local out=$1 lane=$2
+  shift 2
+  local runs=("$@") i run name
+  mkdir -p "$out"
+  for i in "${!runs[@]}"; do
+    if [[ -n "$lane" && $((i % 2)) -ne $lane ]]; then continue; fi
+    run=${runs[$i]}
+    name=$(basename "$(dirname "$run")")_$(basename "$run")
+    "$PY" launch/eval.py --checkpoint="$run" --teacher_of="$run" --run_time_limit=1000 \
+      --plan_override=retries=6 --episodes=100 --seed=0 --report="$out/$name.md"
   done
 }

@@ -2,8 +2,14 @@
 re-grasps, the residual policy on it (mean over seeds, each seed a dot) and the paper.
 
     python results/experiment_residual_retries/plot.py
+    python results/experiment_residual_retries/plot.py \
+        --replace=results/experiment_slow_close/probes --out=results/experiment_slow_close/probes.png
+
+--replace: a folder of reports whose objects' lines replace those of probes/ (the objects
+it has no report of keep theirs).
 """
 
+import argparse
 import collections
 import os
 import re
@@ -38,7 +44,14 @@ def success_rates(folder):
 
 
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--replace", default=None)
+    parser.add_argument("--out", default=os.path.join(HERE, "probes.png"))
+    parser.add_argument("--title", default="Residual policies on re-grasping plans")
+    args = parser.parse_args()
     rates = success_rates(os.path.join(HERE, "probes"))
+    if args.replace:
+        rates.update(success_rates(args.replace))
     x = np.arange(len(OBJECTS))
     fig, ax = plt.subplots(figsize=(9, 4))
     bars = (("teacher", "plan alone, 6 re-grasps", "tab:gray", -0.27),
@@ -55,15 +68,15 @@ def main():
     ax.set_xticks(x, OBJECTS)
     ax.set_ylim(0, 105)
     ax.set_ylabel("success % (100 episodes, 1000 steps)")
-    ax.set_title(f"Residual policies on re-grasping plans: {means[0]:.1f} % mean of object "
+    ax.set_title(f"{args.title}: {means[0]:.1f} % mean of object "
                  f"means (paper {means[1]:.2f} %); dots: seeds")
     ax.legend(loc="lower left", fontsize=8)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    with fileio.atomic_output(os.path.join(HERE, "probes.png")) as path:
+    with fileio.atomic_output(args.out) as path:
         fig.savefig(path, format="png", dpi=100)
     plt.close(fig)
-    print("wrote", os.path.join(HERE, "probes.png"))
+    print("wrote", args.out)
 
 
 if __name__ == "__main__":

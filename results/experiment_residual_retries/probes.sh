@@ -11,7 +11,6 @@
 set -euo pipefail
 PY=${PY:-python}
 OUT=results/experiment_residual_retries/probes
-mkdir -p "$OUT"
 RUNS=(
   runs/experiment_residual/camera_synergy_seed0
   runs/experiment_residual_turned/flashlight_synergy_seed0
@@ -28,11 +27,5 @@ RUNS=(
   runs/experiment_residual/camera_synergy_seed2
   runs/experiment_residual/lightbulb_synergy_seed2
 )
-LANE=${1:-}
-for i in "${!RUNS[@]}"; do
-  if [[ -n "$LANE" && $((i % 2)) -ne $LANE ]]; then continue; fi
-  run=${RUNS[$i]}
-  name=$(basename "$(dirname "$run")")_$(basename "$run")
-  "$PY" launch/eval.py --checkpoint="$run" --teacher_of="$run" --run_time_limit=1000 \
-    --plan_override=retries=6 --episodes=100 --seed=0 --report="$OUT/$name.md"
-done
+source "$(dirname "$0")/../probe_lib.sh"
+probe_residual_runs "$OUT" "${1:-}" "${RUNS[@]}"
