@@ -31,14 +31,17 @@ parser.add_argument("time_limit", type=int)
 parser.add_argument("variants", nargs="+", help="comma-separated FIELD=VALUE sets")
 parser.add_argument("--last_step", action="store_true")
 args = parser.parse_args()
+try:  # every override set is checked before any episode runs
+    variants = [experts.parse_plan_overrides(v.split(",") if v else []) for v in args.variants]
+except ValueError as e:
+    parser.error(str(e))
 
 state = training.load_checkpoint(os.path.join(args.run, training.CHECKPOINT_NAME))
 config = training.config_from_dict(state["config"])
 config = dataclasses.replace(config, residual=False, time_limit=args.time_limit,
                              clock_steps=config.clock_steps or config.time_limit)
 factory = builder.make_env_factory(config, args.run)
-for variant in args.variants:
-    overrides = experts.parse_plan_overrides(variant.split(",") if variant else [])
+for overrides in variants:
     env = factory(seed=args.seed)
     plan = teacher.make_plan(args.run, env, config.teacher, config.seed, progress=False)
     expert = experts.make_expert(env, experts.override_plan(plan, overrides))
