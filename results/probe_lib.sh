@@ -28,8 +28,9 @@ run_probes() {
 
 # probe_residual_runs OUT LANE RUN...: each residual RUN's policy beside its plan alone, at
 # the paper's 1000 steps with 6 re-grasps (RelocatePlan.retries), 100 episodes (--seed=0:
-# the same episodes for both lines), into OUT/EXPERIMENT_RUN.md. LANE (0 or 1, or empty for
-# all) runs every other run, so two shells can share the work.
+# the same episodes for both lines), into OUT/EXPERIMENT_RUN.md. It skips reports that are
+# already there (resume). LANE (0 or 1, or empty for all) runs every other run, so two
+# shells can share the work.
 probe_residual_runs() {
   local out=$1 lane=$2
   shift 2
@@ -39,7 +40,9 @@ probe_residual_runs() {
     if [[ -n "$lane" && $((i % 2)) -ne $lane ]]; then continue; fi
     run=${runs[$i]}
     name=$(basename "$(dirname "$run")")_$(basename "$run")
+    if [[ -f $out/$name.md ]]; then continue; fi  # probed earlier: resume
     "$PY" launch/eval.py --checkpoint="$run" --teacher_of="$run" --run_time_limit=1000 \
-      --plan_override=retries=6 --episodes=100 --seed=0 --report="$out/$name.md"
+      --plan_override=retries=6 --episodes=100 --seed=0 --report="$out/$name.md.tmp"
+    mv "$out/$name.md.tmp" "$out/$name.md"  # both lines written: done
   done
 }
