@@ -111,9 +111,7 @@ def main(argv):
                             experiment.teacher_table(config).encode())
     experiment.figure5(config, os.path.join(_OUT.value, "figure5.png"))
     experiment.yaw_bin_figure(config, os.path.join(_OUT.value, "yaw_bins.png"))
-    if _FRAMES.value:
-        for name in config.objects:
-            experiment.frame_strip(config, name, os.path.join(_OUT.value, f"frames_{name}.png"))
+    # Before the frame strips, the slowest part: an interruption there leaves it true.
     fileio.atomic_write(os.path.join(_OUT.value, "experiment.json"), json.dumps(dict(
         config={k: list(v) if isinstance(v, tuple) else v
                 for k, v in vars(config).items()},
@@ -122,6 +120,9 @@ def main(argv):
         run_wall_seconds=sum(r.get("wall_seconds_last_session", 0.0) for r in results),
         machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"),
         indent=1).encode())
+    if _FRAMES.value:
+        for name in config.objects:
+            experiment.frame_strip(config, name, os.path.join(_OUT.value, f"frames_{name}.png"))
     print(table)
 
 
