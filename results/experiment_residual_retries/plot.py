@@ -4,9 +4,13 @@ re-grasps, the residual policy on it (mean over seeds, each seed a dot) and the 
     python results/experiment_residual_retries/plot.py
     python results/experiment_residual_retries/plot.py \
         --replace=results/experiment_slow_close/probes --out=results/experiment_slow_close/probes.png
+    python results/experiment_residual_retries/plot.py \
+        --joints=results/experiment_residual_joints/probes --out=results/experiment_residual_joints/probes.png
 
 --replace: a folder of reports whose objects' lines replace those of probes/ (the objects
-it has no report of keep theirs).
+it has no report of keep theirs). --joints: a folder of joint-space residual reports; the
+synergy lines are then those of the joint-space reports' seeds only, and the figure sets
+both spaces beside the paper's synergy and joint-space figures.
 """
 
 import argparse
@@ -27,11 +31,22 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 OBJECTS = ("apple", "banana", "flashlight", "camera", "lightbulb", "hammer")
 
 
-def success_rates(folder):
-    """{object: {"policy": [% per seed], "teacher": [...]}} from eval.py --report files."""
+def report_seed(name):
+    """The seed of a report named EXPERIMENT_OBJECT_SPACE_seedN.md."""
+    found = re.search(r"_seed(\d+)\.md$", name)
+    if found is None:
+        raise ValueError(f"report {name!r} is not named ..._seedN.md")
+    return int(found.group(1))
+
+
+def success_rates(folder, seeds=None):
+    """{object: {"policy": [% per seed], "teacher": [...]}} from eval.py --report files
+    (of `seeds` only, if given)."""
     rates = collections.defaultdict(lambda: collections.defaultdict(list))
     for name in sorted(os.listdir(folder)):
         if not name.endswith(".md"):
+            continue
+        if seeds is not None and report_seed(name) not in seeds:
             continue
         with open(os.path.join(folder, name)) as f:
             rows = f.read().split("\n\n")[0].splitlines()[2:]
@@ -47,11 +62,22 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--replace", default=None)
     parser.add_argument("--out", default=os.path.join(HERE, "probes.png"))
+    parser.add_argument("--joints", default=None)
     parser.add_argument("--title", default="Residual policies on re-grasping plans")
     args = parser.parse_args()
-    rates = success_rates(os.path.join(HERE, "probes"))
+    seeds = None
+    if args.joints:
+        seeds = {report_seed(n) for n in os.listdir(args.joints) if n.endswith(".md")}
+    rates = success_rates(os.path.join(HERE, "probes"), seeds)
     if args.replace:
-        rates.update(success_rates(args.replace))
+        rates.update(success_rates(args.replace, seeds))
+    if args.joints:
+        joint_rates = success_rates(args.joints)
+        missing = [o for o in OBJECTS if not joint_rates[o]["policy"] or not rates[o]["policy"]]
+        if missing:
+            parser.error(f"no report of {', '.join(missing)} in both spaces")
+        versus_figure(rates, joint_rates, args.out, sorted(seeds))
+        return
     x = np.arange(len(OBJECTS))
     fig, ax = plt.subplots(figsize=(9, 4))
     bars = (("teacher", "plan alone, 6 re-grasps", "tab:gray", -0.27),
@@ -77,6 +103,42 @@ def main():
         fig.savefig(path, format="png", dpi=100)
     plt.close(fig)
     print("wrote", args.out)
+
+
+def versus_figure(synergy, joints, out, seeds):
+    """Per object: each space's residual policy (bar) and plan alone (tick), beside the
+    paper's synergy and joint-space figures."""
+    x = np.arange(len(OBJECTS))
+    fig, ax = plt.subplots(figsize=(10, 5))
+    width = 0.2
+    ours = (("synergy", synergy, "tab:blue", -1.5 * width),
+            ("joints", joints, "tab:green", -0.5 * width))
+    means = {}
+    for space, rates, colour, shift in ours:
+        policy = [np.mean(rates[o]["policy"]) for o in OBJECTS]
+        plan = [np.mean(rates[o]["teacher"]) for o in OBJECTS]
+        means[space] = np.mean(policy)
+        ax.bar(x + shift, policy, width, color=colour,
+               label=f"{space}: residual policy ({means[space]:.1f} %)")
+        ax.plot(x + shift, plan, "k_", ms=12, mew=2,
+                label="its plan alone" if space == "synergy" else None)
+    for space, colour, shift in (("synergy", "tab:orange", 0.5 * width),
+                                 ("joints", "tab:red", 1.5 * width)):
+        paper = [experiment.PAPER_TABLE2[o][space][0] for o in OBJECTS]
+        ax.bar(x + shift, paper, width, color=colour,
+               label=f"{space} (paper, {np.mean(paper):.1f} %)")
+    ax.set_xticks(x, OBJECTS)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("success % (100 episodes, 1000 steps)")
+    ax.set_title(f"Synergy and joint-space residual policies on re-grasping plans, "
+                 f"seed {', '.join(map(str, seeds))}")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    with fileio.atomic_output(out) as path:
+        fig.savefig(path, format="png", dpi=100)
+    plt.close(fig)
+    print("wrote", out)
 
 
 if __name__ == "__main__":
