@@ -100,11 +100,16 @@ def main():
                  f"means (paper {means[1]:.2f} %); dots: seeds")
     ax.legend(loc="lower left", fontsize=8)
     ax.grid(axis="y", alpha=0.3)
+    save(fig, args.out)
+
+
+def save(fig, out):
+    """Writes `fig` to `out` atomically (a crash leaves the old PNG) and closes it."""
     fig.tight_layout()
-    with fileio.atomic_output(args.out) as path:
+    with fileio.atomic_output(out) as path:
         fig.savefig(path, format="png", dpi=100)
     plt.close(fig)
-    print("wrote", args.out)
+    print("wrote", out)
 
 
 def versus_figure(synergy, joints, out, seeds):
@@ -115,13 +120,11 @@ def versus_figure(synergy, joints, out, seeds):
     width = 0.2
     ours = (("synergy", synergy, "tab:blue", -1.5 * width),
             ("joints", joints, "tab:green", -0.5 * width))
-    means = {}
     for space, rates, colour, shift in ours:
         policy = [np.mean(rates[o]["policy"]) for o in OBJECTS]
         plan = [np.mean(rates[o]["teacher"]) for o in OBJECTS]
-        means[space] = np.mean(policy)
         ax.bar(x + shift, policy, width, color=colour,
-               label=f"{space}: residual policy ({means[space]:.1f} %)")
+               label=f"{space}: residual policy ({np.mean(policy):.1f} %)")
         ax.plot(x + shift, plan, "k_", ms=12, mew=2,
                 label="its plan alone" if space == "synergy" else None)
     for space, colour, shift in (("synergy", "tab:orange", 0.5 * width),
@@ -136,11 +139,7 @@ def versus_figure(synergy, joints, out, seeds):
                  f"seed {', '.join(map(str, seeds))}")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, fontsize=8)
     ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    with fileio.atomic_output(out) as path:
-        fig.savefig(path, format="png", dpi=100)
-    plt.close(fig)
-    print("wrote", out)
+    save(fig, out)
 
 
 if __name__ == "__main__":
