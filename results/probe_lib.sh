@@ -1,7 +1,8 @@
 # Sourced by the probe scripts (results/*_probes/run.sh, results/experiment_*/probes.sh).
 # run_probes LANE [FLAG...]: one `launch/eval.py --report` per (plan, variant) of the
-# caller's PLANS ("name|object|flags") and VARIANTS ("name|flags") into $OUT, 100
-# episodes, --seed=0, with FLAG... and a compensated arm. It skips reports that are
+# caller's PLANS ("name|object|flags") and VARIANTS ("name|flags") into $OUT, $EPISODES
+# episodes (default 100) of --seed=$SEED (default 0: the scored episodes; tuning sweeps
+# use others), with FLAG... and a compensated arm. It skips reports that are
 # already there (resume) and variants the caller's `skip_variant VARIANT PLAN_FLAGS`
 # refuses. LANE (0 or 1, or empty for all) runs every other plan, so two shells can
 # share the work.
@@ -19,8 +20,8 @@ run_probes() {
       if [[ -f $report ]]; then continue; fi  # finished earlier: resume
       # shellcheck disable=SC2086
       $PY launch/eval.py --task="relocate_$object" --policy=scripted --action_space=synergy \
-        "$@" --plan_override=gravity_compensation=True $flags $vflags --episodes=100 \
-        --seed=0 --report="$report.tmp" 2>/dev/null | grep "episodes 100"
+        "$@" --plan_override=gravity_compensation=True $flags $vflags --episodes="${EPISODES:-100}" \
+        --seed="${SEED:-0}" --report="$report.tmp" 2>/dev/null | grep "episodes ${EPISODES:-100}"
       mv "$report.tmp" "$report"
     done
   done

@@ -4,11 +4,13 @@ re-grasps, the residual policy on it (mean over seeds, each seed a dot) and the 
     python results/experiment_residual_retries/plot.py
     python results/experiment_residual_retries/plot.py \
         --replace=results/experiment_slow_close/probes --out=results/experiment_slow_close/probes.png
+    python results/experiment_residual_retries/plot.py --replace=results/experiment_slow_close/probes \
+        --replace=results/experiment_hammer_geometry/probes --out=results/experiment_hammer_geometry/probes.png
     python results/experiment_residual_retries/plot.py --seeds=0 \
         --joints=results/experiment_residual_joints/probes --out=results/experiment_residual_joints/probes.png
 
 --replace: a folder of reports whose objects' lines replace those of probes/ (the objects
-it has no report of keep theirs). --joints: a folder of joint-space residual reports; the
+it has no report of keep theirs); repeatable, later folders replacing earlier ones. --joints: a folder of joint-space residual reports; the
 synergy lines are then those of the joint-space reports' seeds only, and the figure sets
 both spaces beside the paper's synergy and joint-space figures. --seeds: only these
 seeds' reports (comma-separated; default: every seed of --joints, or all).
@@ -61,7 +63,7 @@ def success_rates(folder, seeds=None):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--replace", default=None)
+    parser.add_argument("--replace", action="append", default=[])
     parser.add_argument("--out", default=os.path.join(HERE, "probes.png"))
     parser.add_argument("--joints", default=None)
     parser.add_argument("--seeds", default=None, type=lambda t: {int(v) for v in t.split(",")})
@@ -71,8 +73,8 @@ def main():
     if args.joints and seeds is None:
         seeds = {report_seed(n) for n in os.listdir(args.joints) if n.endswith(".md")}
     rates = success_rates(os.path.join(HERE, "probes"), seeds)
-    if args.replace:
-        rates.update(success_rates(args.replace, seeds))
+    for folder in args.replace:
+        rates.update(success_rates(folder, seeds))
     if args.joints:
         joint_rates = success_rates(args.joints, seeds)
         missing = [o for o in OBJECTS if not joint_rates[o]["policy"] or not rates[o]["policy"]]

@@ -215,6 +215,25 @@ def test_the_turned_teacher_also_tries_the_aligned_geometry_turned_level(tmp_pat
                              binning=teacher.YawBinning(episodes=3, bins=1)) == good
 
 
+def test_a_chosen_plan_is_rebuilt_from_its_geometry_and_grasp_synergy():
+    tiny = dataclasses.replace(_TINY, level_turns=True, gravity_compensation=True)
+    env = _env("synergy", "relocate_hammer")
+    candidates = teacher.candidate_plans(env, tiny)
+    for candidate in (candidates[0], candidates[-1], candidates[len(candidates) // 2]):
+        rebuilt = teacher.find_candidate(env, tiny, candidate["geometry"],
+                                         [int(v) for v in candidate["grasp_synergy"]])
+        assert rebuilt == candidate
+    near = teacher.plan_from(teacher.find_candidate(env, tiny, "grasp_aligned_level_near",
+                                                    (0, 0, 0, 1)))
+    assert near.level_turn and near.gravity_compensation
+    assert near.set_back == pytest.approx(0.06) and near.grasp_synergy == (0.0, 0.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match="no candidate 'grasp_aligned_level_far'.*"
+                                         "grasp_aligned_level_near"):
+        teacher.find_candidate(env, tiny, "grasp_aligned_level_far", (0, 0, 0, 1))
+    with pytest.raises(ValueError, match=r"grasp synergy \(0.5, 0.0, 0.0, 1.0\)"):
+        teacher.find_candidate(env, tiny, "grasp_aligned", (0.5, 0, 0, 1))  # off the grid
+
+
 def test_a_semifinal_ranks_the_finalists_on_all_their_episodes():
     env = _env("synergy_closure")
     selection = teacher.GraspSelection(levels=(0.0, 1.0), screen_episodes=1, finalists=2,

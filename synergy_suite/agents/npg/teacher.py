@@ -190,6 +190,21 @@ def candidate_plans(env, selection: GraspSelection = GraspSelection()) -> List[D
             for g, plan in geometries.items() for synergy in grid]
 
 
+def find_candidate(env, selection: GraspSelection, geometry: str,
+                   grasp_synergy: Optional[Sequence[float]]) -> Dict:
+    """The candidate of `selection` with this geometry and grasp synergy, as
+    candidate_plans gives it: rebuilds a chosen plan from its name where the trial
+    workdir that chose it is gone."""
+    wanted = None if grasp_synergy is None else tuple(float(v) for v in grasp_synergy)
+    candidates = candidate_plans(env, selection)
+    for candidate in candidates:
+        if candidate["geometry"] == geometry and candidate["grasp_synergy"] == wanted:
+            return candidate
+    known = sorted({c["geometry"] for c in candidates})
+    raise ValueError(f"no candidate {geometry!r} with grasp synergy {wanted} among this "
+                     f"selection's; its geometries: {', '.join(known)}")
+
+
 def plan_from(candidate: Dict):
     """The RelocatePlan of a candidate (as candidate_plans or teacher.json hold it)."""
     from synergy_suite.tasks import scripted_policy
