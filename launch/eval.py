@@ -39,7 +39,7 @@ from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import evaluation, tasks
-from synergy_suite.tasks import relocate
+from synergy_suite.tasks import physics, relocate
 from synergy_suite.fileio import atomic_write
 from synergy_suite.agents.npg import acting, builder
 
@@ -61,6 +61,10 @@ _CONTACT_CONE = flags.DEFINE_enum(
     "contact_cone", None, list(relocate.CONTACT_CONES), "MuJoCo's friction cone of the "
     "scene (RelocateConfig.contact_cone): for --task, default pyramidal; for --checkpoint "
     "and --teacher_of runs, default the run's own, else scored in this one.")
+_PHYSICS = flags.DEFINE_enum(
+    "physics", None, list(physics.SCENES), "The physics scene (tasks/physics.py): for "
+    f"--task, default {physics.DEFAULT_SCENE}; for --checkpoint and --teacher_of runs, "
+    "default the run's own, else scored in this one.")
 _VIDEO = flags.DEFINE_string("video", None, "Write the first episode(s) to this mp4 "
                              "(offscreen: MUJOCO_GL=egl, the default, or osmesa).")
 _VIDEO_EPISODES = flags.DEFINE_integer("video_episodes", 1, "Episodes in the video.")
@@ -230,6 +234,13 @@ def _with_contact_cone(config, cone):
     return dataclasses.replace(config, contact_cone=cone), f"  contact_cone={cone}"
 
 
+def _with_physics(config, scene):
+    """(the run's config in the physics `scene`, a label); None: as trained."""
+    if scene is None or scene == config.physics:
+        return config, ""
+    return dataclasses.replace(config, physics=scene), f"  physics={scene}"
+
+
 def _evaluations():
     """(label, make) of every evaluation asked for; make() builds (task, a description
     of the policy, env, policy)."""
@@ -243,7 +254,8 @@ def _evaluations():
                 config, state = _run_config(run)
                 config, horizon = _with_time_limit(config, _RUN_TIME_LIMIT.value)
                 config, cone = _with_contact_cone(config, _CONTACT_CONE.value)
-                horizon += cone  # both say where the run is scored, not what it is
+                config, scene = _with_physics(config, _PHYSICS.value)
+                horizon += cone + scene  # they say where the run is scored, not what it is
                 workdir = run if os.path.isdir(run) else os.path.dirname(run)
                 if kind == "teacher":  # the plan alone, also of a residual run
                     config = dataclasses.replace(config, residual=False)
@@ -272,12 +284,15 @@ def _evaluations():
             try:
                 env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value,
                                  action_space=_ACTION_SPACE.value,
-                                 contact_cone=_CONTACT_CONE.value or "pyramidal")
+                                 contact_cone=_CONTACT_CONE.value or "pyramidal",
+                                 physics=_PHYSICS.value or physics.DEFAULT_SCENE)
             except ValueError as e:  # unknown task, bad time limit: say so, no traceback
                 raise app.UsageError(str(e)) from e
             description = f"policy={_POLICY.value}  action_space={_ACTION_SPACE.value}"
             if _CONTACT_CONE.value:
                 description += f"  contact_cone={_CONTACT_CONE.value}"
+            if _PHYSICS.value:
+                description += f"  physics={_PHYSICS.value}"
             if _POLICY.value == "scripted":
                 description += (f"  scripted_plan={_SCRIPTED_PLAN.value}"
                                 f"{_plan_label(_plan_overrides())}")

@@ -22,7 +22,7 @@ from absl import app, flags
 from synergy_suite import fileio
 from synergy_suite.agents import experiment
 from synergy_suite.agents.npg import config as config_lib, teacher
-from synergy_suite.tasks import action_spaces, objects, relocate
+from synergy_suite.tasks import action_spaces, objects, physics, relocate
 
 _OUT = flags.DEFINE_string("out", "results/experiment", "Tables and figures.")
 _WORKDIR = flags.DEFINE_string("workdir", "runs/experiment", "One folder per run.")
@@ -55,6 +55,9 @@ _CONTACT_CONE = flags.DEFINE_enum("contact_cone", "pyramidal", list(relocate.CON
                                   "MuJoCo's friction cone (DAPG's scene: pyramidal; the "
                                   "scripted hand lifts the camera about twice as often with "
                                   "elliptic).")
+_PHYSICS = flags.DEFINE_enum("physics", physics.DEFAULT_SCENE, list(physics.SCENES),
+                             "The physics scene (tasks/physics.py): fast (2 physics steps "
+                             "of 5 ms per control step) or dapg (DAPG's 5 of 2 ms).")
 _TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
 _POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the policy's "
                                     "hidden layers (the paper: 64,64).")
@@ -81,6 +84,7 @@ def config_from_flags() -> experiment.ExperimentConfig:
             min_log_std=_MIN_LOG_STD.value,
             dagger_rounds=_DAGGER_ROUNDS.value, observe_time=_OBSERVE_TIME.value,
             clock_steps=_CLOCK_STEPS.value, contact_cone=_CONTACT_CONE.value,
+            physics=_PHYSICS.value,
             teacher=_TEACHER.value, bc_epochs=_BC_EPOCHS.value, residual=_RESIDUAL.value,
             policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value))
     except ValueError as e:

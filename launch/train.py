@@ -16,7 +16,7 @@ from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import tasks
-from synergy_suite.tasks import relocate
+from synergy_suite.tasks import physics, relocate
 from synergy_suite.agents import executors
 from synergy_suite.agents.npg import builder, config as config_lib, teacher, training
 
@@ -64,6 +64,9 @@ _CONTACT_CONE = flags.DEFINE_enum("contact_cone", "pyramidal", list(relocate.CON
                                   "MuJoCo's friction cone (DAPG's scene: pyramidal; the "
                                   "scripted hand lifts the camera about twice as often with "
                                   "elliptic).")
+_PHYSICS = flags.DEFINE_enum("physics", physics.DEFAULT_SCENE, list(physics.SCENES),
+                             "The physics scene (tasks/physics.py): fast (2 physics steps "
+                             "of 5 ms per control step) or dapg (DAPG's 5 of 2 ms).")
 _TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
 _POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the policy's "
                                     "hidden layers (the paper: 64,64).")
@@ -89,7 +92,8 @@ def config_from_flags() -> config_lib.TrainConfig:
         checkpoint_every=_CHECKPOINT_EVERY.value, demo_episodes=_DEMOS.value,
         dagger_rounds=_DAGGER_ROUNDS.value, dagger_episodes=_DAGGER_EPISODES.value,
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
-        contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value, residual=_RESIDUAL.value,
+        contact_cone=_CONTACT_CONE.value, physics=_PHYSICS.value,
+        teacher=_TEACHER.value, residual=_RESIDUAL.value,
         npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
                                 init_log_std=_INIT_LOG_STD.value,
                                 min_log_std=_MIN_LOG_STD.value, bc_epochs=_BC_EPOCHS.value,

@@ -53,6 +53,7 @@ class ExperimentConfig:
     observe_time: bool = False  # the time_fraction observation (off in the paper)
     clock_steps: int = 0  # the steps time_fraction counts over; 0: time_limit
     contact_cone: str = "pyramidal"  # MuJoCo's friction cone of every run's scene
+    physics: str = "fast"  # the physics scene of every run (RelocateConfig.physics)
     teacher: str = "default"  # the scripted plan of demonstrations and DAgger labels
     policy_hidden: Tuple[int, ...] = config_lib.NPGConfig.policy_hidden  # the paper's 64, 64
     bc_epochs: int = config_lib.NPGConfig.bc_epochs  # of each cloning fit (DAPG: 5)
@@ -66,8 +67,9 @@ class ExperimentConfig:
                              "one plan through an episode (not lookahead)")
         if self.clock_steps < 0:
             raise ValueError(f"clock_steps must be >= 0 (0: time_limit), got {self.clock_steps}")
-        from synergy_suite.tasks import relocate  # physics side, only for its names
+        from synergy_suite.tasks import physics, relocate  # physics side, only for names
         relocate.check_contact_cone(self.contact_cone)
+        physics.get(self.physics)
 
     def npg_config(self) -> config_lib.NPGConfig:
         return config_lib.NPGConfig(init_log_std=self.init_log_std,
@@ -96,7 +98,7 @@ class ExperimentConfig:
             eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
             dagger_rounds=self.dagger_rounds, observe_time=self.observe_time,
             clock_steps=self.clock_steps, contact_cone=self.contact_cone,
-            teacher=self.teacher, residual=self.residual, npg=self.npg_config())
+            physics=self.physics, teacher=self.teacher, residual=self.residual, npg=self.npg_config())
 
     def run_dir(self, object_name, action_space, seed) -> str:
         return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")

@@ -30,7 +30,7 @@ import tqdm
 
 from synergy_suite import fileio
 from synergy_suite.data import contactdb, datasets, grasps
-from synergy_suite.tasks import objects
+from synergy_suite.tasks import objects, physics as physics_lib
 
 CHUNK_FORMAT_VERSION = 2  # 2: finger commands
 
@@ -52,6 +52,9 @@ class GenerationConfig:
     haptic_rotation: bool = False  # rotate the resampled haptic clouds too
     num_points: int = contactdb.DEFAULT_POINTS
     threshold: float = contactdb.DEFAULT_THRESHOLD
+    # The physics scene grasps are tested in (tasks/physics.py); part of the chunk key,
+    # since whether a grasp holds depends on it.
+    physics: str = physics_lib.DEFAULT_SCENE
 
     def __post_init__(self):
         unknown = sorted(set(self.objects) - set(objects.NAMES))
@@ -60,12 +63,13 @@ class GenerationConfig:
         if self.target_grasps < 2 or self.chunk_size < 1 or self.max_attempts < self.chunk_size:
             raise ValueError("need target_grasps >= 2, chunk_size >= 1 and "
                              "max_attempts >= chunk_size")
+        physics_lib.get(self.physics)
 
     def chunk_key(self, object_name: str) -> str:
         """What a chunk's contents depend on; a chunk made otherwise is refused."""
         sampler = dataclasses.asdict(grasps.sampler_for(object_name))
         return json.dumps(dict(object=object_name, seed=self.seed, chunk_size=self.chunk_size,
-                               sampler=sampler), sort_keys=True)
+                               sampler=sampler, physics=self.physics), sort_keys=True)
 
 
 def attempt_seed(config: GenerationConfig, index: int) -> int:
@@ -77,10 +81,10 @@ def chunk_path(out, object_name: str, chunk: int) -> pathlib.Path:
 
 
 @functools.lru_cache(maxsize=None)
-def attempt_environment(object_name: str):
-    """One relocate environment and densified mesh per object per process."""
+def attempt_environment(object_name: str, physics: str = physics_lib.DEFAULT_SCENE):
+    """One relocate environment and densified mesh per object and scene per process."""
     from synergy_suite import tasks
-    env = tasks.load(f"relocate_{object_name}", seed=0, time_limit=10 ** 6)
+    env = tasks.load(f"relocate_{object_name}", seed=0, time_limit=10 ** 6, physics=physics)
     env.reset()
     return env, grasps.densified_mesh(env.task.prop)
 
@@ -92,7 +96,7 @@ def object_mesh(object_name: str):
 
 def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> dict:
     """Attempts one chunk of seeds and writes its kept grasps; returns its summary."""
-    env, mesh = attempt_environment(object_name)
+    env, mesh = attempt_environment(object_name, config.physics)
     sampler = grasps.sampler_for(object_name)
     start = time.process_time()
     seeds = [attempt_seed(config, chunk * config.chunk_size + k)

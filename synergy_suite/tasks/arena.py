@@ -2,6 +2,8 @@
 
 from dm_control import composer, mjcf
 
+from synergy_suite.tasks import physics as physics_lib
+
 TABLE_HALF_SIZE = 0.45
 TABLE_TOP_Z = 0.0
 
@@ -15,9 +17,8 @@ class TableArena(composer.Arena):
         self._mjcf_root = mjcf.RootElement(model=name)
         self._mjcf_root.compiler.angle = "radian"
         option = self._mjcf_root.option
-        option.timestep = 0.002
-        option.iterations = 20
-        option.noslip_iterations = 20
+        # The default physics scene; a task built around the arena writes its own.
+        physics_lib.apply(physics_lib.get(physics_lib.DEFAULT_SCENE), option)
         # Not DAPG's Euler: explicit Euler inflates the spin of long thin bodies
         # (a flashlight struck by the arm spun up to 10^5 rad/s in free flight and
         # diverged in ~1 % of random episodes). implicitfast keeps it bounded.

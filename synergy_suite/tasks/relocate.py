@@ -8,7 +8,7 @@ rewards and the `goal_achieved` / `episode_success` accessors.
 import collections
 import dataclasses
 import math
-from typing import Optional, Tuple
+from typing import Optional, Tuple, Union
 
 import numpy as np
 from dm_control import composer, mjcf
@@ -17,10 +17,9 @@ from dm_control.composer.observation import observable
 from dm_control.composer.variation import distributions
 
 from synergy_suite.tasks import action_spaces as action_spaces_lib
-from synergy_suite.tasks import adroit, arena as arena_lib
+from synergy_suite.tasks import adroit, arena as arena_lib, physics as physics_lib
 
-PHYSICS_TIMESTEP = 0.002
-CONTROL_TIMESTEP = 0.01  # frame skip 5, as DAPG
+CONTROL_TIMESTEP = physics_lib.CONTROL_TIMESTEP  # DAPG's 10 ms (frame skip 5 of 2 ms)
 PLACEMENT_CLEARANCE = 0.001  # m above the table, so a new object never penetrates it
 # How an episode ended, by the first stage it failed (`Relocate.episode_outcome`).
 OUTCOMES = ("success", "no_lift", "dropped", "missed_target", "brief_at_target")
@@ -53,6 +52,10 @@ class RelocateConfig:
     # the scripted hand lifts the camera about twice as often with them
     # (results/experiment_elliptic).
     contact_cone: str = "pyramidal"
+    # How the physics between control steps is integrated (tasks/physics.py): `fast`,
+    # or `dapg`, the old scene of DAPG's files, kept for side-by-side checks; or any
+    # PhysicsOptions, e.g. a candidate under test.
+    physics: Union[str, physics_lib.PhysicsOptions] = physics_lib.DEFAULT_SCENE
 
     def __post_init__(self):
         if not (isinstance(self.time_limit, (int, np.integer)) and self.time_limit > 0):
@@ -71,6 +74,11 @@ class RelocateConfig:
         if not self.success_distance > 0:
             raise ValueError(f"success_distance must be positive, got {self.success_distance}")
         check_contact_cone(self.contact_cone)
+        physics_lib.get(self.physics)
+
+    @property
+    def physics_options(self) -> physics_lib.PhysicsOptions:
+        return physics_lib.get(self.physics)
 
 
 def check_contact_cone(name: str) -> str:
@@ -96,11 +104,13 @@ class Relocate(composer.Task):
                  hand: Optional[adroit.AdroitHand] = None, **action_space_kwargs):
         self._config = config
         self._arena = arena or arena_lib.TableArena()
-        self._arena.mjcf_model.option.cone = config.contact_cone
         self._hand = hand or adroit.AdroitHand()
         self._prop = prop
         self._arena.attach(self._hand)
         self._arena.add_free_entity(self._prop)
+        options = config.physics_options
+        physics_lib.apply(options, self._arena.mjcf_model.option)
+        self._arena.mjcf_model.option.cone = config.contact_cone
         self._target = self._arena.mjcf_model.worldbody.add(
             "site", name="target", type="sphere", size=(0.03,), rgba=(0.1, 0.9, 0.1, 0.35),
             group=0)
@@ -139,7 +149,7 @@ class Relocate(composer.Task):
         self._task_observables["time_fraction"].enabled = config.observe_time
 
         self.set_timesteps(control_timestep=CONTROL_TIMESTEP,
-                           physics_timestep=PHYSICS_TIMESTEP)
+                           physics_timestep=options.timestep)
         self._steps = 0
         self._goal_steps = 0
         self._lifted = False
@@ -250,9 +260,13 @@ class Relocate(composer.Task):
         self._hand.set_control(physics, self._action_space.to_control(action))
 
     def after_step(self, physics, random_state):
+        # goal_achieved and _object_lifted, from one read of the two positions.
+        site_xpos, xpos, _ = self._arrays(physics)
+        obj = xpos[self._object_body_id].tolist()
         self._steps += 1
-        self._goal_steps += self.goal_achieved(physics)
-        self._lifted = self._lifted or self._object_lifted(physics)
+        self._goal_steps += (math.dist(obj, site_xpos[self._target_id].tolist())
+                             < self._config.success_distance)
+        self._lifted = self._lifted or obj[2] > self._lift_threshold
 
     def _object_lifted(self, physics) -> bool:
         """The reward's lift indicator: o_z above the lift threshold."""

@@ -17,6 +17,7 @@ class TaskFactory:
     observe_time: bool = False
     clock_steps: int = 0  # 0: time_limit
     contact_cone: str = "pyramidal"
+    physics: str = "fast"  # RelocateConfig.physics
     # A scripted plan (tasks.experts.make_expert takes it): the policy's action is a
     # residual added to the plan's (tasks/residual.py). None: the task's own actions.
     base_plan: Optional[object] = None
@@ -28,7 +29,7 @@ class TaskFactory:
                          synergy_dir=self.synergy_dir or None,
                          observe_time=self.observe_time,
                          clock_steps=self.clock_steps or None,
-                         contact_cone=self.contact_cone)
+                         contact_cone=self.contact_cone, physics=self.physics)
         if self.base_plan is None:
             return env
         from synergy_suite.tasks import residual
@@ -41,7 +42,7 @@ def make_env_factory(config: TrainConfig, workdir: Optional[str] = None,
     teacher chose: read from `workdir` (teacher.json), or chosen there by trial now."""
     factory = TaskFactory(config.task, config.time_limit, config.action_space,
                           config.synergy_dir, config.observe_time, config.clock_steps,
-                          config.contact_cone)
+                          config.contact_cone, config.physics)
     if not config.residual:
         return factory
     if workdir is None:

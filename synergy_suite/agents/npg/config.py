@@ -96,6 +96,9 @@ class TrainConfig:
     # The steps time_fraction counts over (RelocateConfig.clock_steps); 0: time_limit.
     clock_steps: int = 0
     contact_cone: str = "pyramidal"  # MuJoCo's friction cone (RelocateConfig.contact_cone)
+    # The physics scene (RelocateConfig.physics): `fast`, or DAPG's `dapg`. Runs saved
+    # before the field existed ran in `dapg` and load as such (training.config_from_dict).
+    physics: str = "fast"
     # The scripted plan that labels demonstrations and DAgger rounds: `default`, or
     # one chosen by trial per run: `selected`, `compensated`, `reranked` (its finalists
     # replayed on more episodes), `turned` (reranked, its trials also turning the hand
@@ -121,6 +124,8 @@ class TrainConfig:
             raise ValueError(f"clock_steps must be >= 0 (0: time_limit), got {self.clock_steps}")
         from synergy_suite.tasks import relocate  # physics side, only for its names
         relocate.check_contact_cone(self.contact_cone)
+        from synergy_suite.tasks import physics
+        physics.get(self.physics)
         if self.dagger_rounds and not self.demo_episodes:
             raise ValueError("dagger_rounds needs demo_episodes > 0: DAgger refines a clone "
                              "of the demonstrations")
