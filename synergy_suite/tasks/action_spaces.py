@@ -19,6 +19,11 @@ from typing import Dict, Optional, Sequence, Type
 import numpy as np
 from dm_env import specs
 
+try:  # The clip ufunc itself: np.clip's Python dispatch costs 5x the clipping.
+    from numpy._core.umath import clip as _clip
+except ImportError:  # numpy < 2
+    from numpy.core.umath import clip as _clip
+
 
 class ActionSpace(abc.ABC):
     """Maps a policy action to actuator controls; knows nothing of physics."""
@@ -33,6 +38,8 @@ class ActionSpace(abc.ABC):
         self._half_range = (self._high - self._low) / 2
         self._actuator_names = tuple(actuator_names)
         self._spec = self._make_spec()
+        self._shape = self._spec.shape
+        self._zeros = np.zeros(self._shape)
 
     def action_spec(self) -> specs.BoundedArray:
         """What the policy outputs (built once: specs are costly to construct)."""
@@ -60,13 +67,12 @@ class ActionSpace(abc.ABC):
     def validate(self, action) -> np.ndarray:
         """The action as a float array, or a ValueError naming what is wrong."""
         action = np.asarray(action, dtype=np.float64)
-        if action.shape != self._spec.shape:
-            raise ValueError(f"{self.name} action must have shape {self._spec.shape}, "
+        if action.shape != self._shape:
+            raise ValueError(f"{self.name} action must have shape {self._shape}, "
                              f"got {action.shape}")
-        # One BLAS call first (cheaper than isfinite().all() on every step): a . a
-        # is finite unless an entry is NaN or inf, or a huge finite entry
-        # overflows, which the exact second check lets through.
-        if not math.isfinite(action @ action) and not np.isfinite(action).all():
+        # One BLAS call (a quarter of isfinite().all() on every step): a . 0 is 0
+        # unless an entry is NaN or inf, and it cannot overflow.
+        if not math.isfinite(action.dot(self._zeros)):
             bad = np.flatnonzero(~np.isfinite(action)).tolist()
             raise ValueError(f"non-finite {self.name} action at indices {bad}: "
                              f"{action[bad].tolist()}")
@@ -87,8 +93,7 @@ class JointActionSpace(ActionSpace):
             name="\t".join(self._actuator_names))
 
     def to_control(self, action):
-        # minimum(maximum()) is np.clip without its dispatch overhead.
-        return self._mid + np.minimum(np.maximum(action, -1.0), 1.0) * self._half_range
+        return self._mid + _clip(action, -1.0, 1.0) * self._half_range
 
     def from_control(self, control) -> np.ndarray:
         """The normalized action that commands `control` (inverse of to_control)."""
@@ -100,7 +105,7 @@ ARM_AND_WRIST = 8  # the first 8 actuators: arm mount (6) and wrist (2)
 
 def _scale(action, low, high):
     """[-1, 1] (clipped) -> [low, high]."""
-    return low + (np.minimum(np.maximum(action, -1.0), 1.0) + 1.0) * 0.5 * (high - low)
+    return low + (_clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
 
 
 class _SynergyBase(ActionSpace):
@@ -150,10 +155,10 @@ class _SynergyBase(ActionSpace):
         k = self.synergy_size
         arm = action[k:]
         control = np.empty(len(self._low))
-        control[:ARM_AND_WRIST] = self._mid[:ARM_AND_WRIST] + np.minimum(
-            np.maximum(arm, -1.0), 1.0) * self._half_range[:ARM_AND_WRIST]
-        control[ARM_AND_WRIST:] = np.minimum(np.maximum(
-            self._fingers(action[:k]), self._finger_low), self._finger_high)
+        control[:ARM_AND_WRIST] = self._mid[:ARM_AND_WRIST] + _clip(
+            arm, -1.0, 1.0) * self._half_range[:ARM_AND_WRIST]
+        control[ARM_AND_WRIST:] = _clip(self._fingers(action[:k]), self._finger_low,
+                                        self._finger_high)
         return control
 
 

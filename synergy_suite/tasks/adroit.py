@@ -121,6 +121,7 @@ class AdroitHand(composer.Robot):
         xml, assets = _hand_xml_and_assets()
         self._mjcf_root = mjcf.from_xml_string(xml, assets=assets)
         self._mjcf_root.model = name
+        self._ctrl_owner = None
         find = self._mjcf_root.find
         self._joints = tuple(find("joint", j) for j in ALL_JOINTS)
         self._actuators = tuple(find("actuator", a) for a in ACTUATORS)
@@ -151,10 +152,14 @@ class AdroitHand(composer.Robot):
         self._qpos_index = as_slice(joints.qposadr)
         self._qvel_index = as_slice(joints.dofadr)
         self._ctrl_index = as_slice(physics.bind(self._actuators).element_id)
+        self._ctrl_owner = None
 
     def set_control(self, physics, control: np.ndarray):
         """Write the 30 actuator controls (DAPG order) into physics."""
-        physics.data.ptr.ctrl[self._ctrl_index] = control  # raw MjData: no wrapper cost
+        data = physics.data.ptr  # raw MjData: no wrapper cost
+        if data is not self._ctrl_owner:  # its ctrl array, kept per MjData
+            self._ctrl_owner, self._ctrl = data, data.ctrl
+        self._ctrl[self._ctrl_index] = control
 
     def go_home(self, physics):
         """DAPG's initial pose: every joint at 0, at rest, held there.

@@ -35,11 +35,13 @@ class BatchedSubstepEnvironment(composer.Environment):
 
     def __init__(self, task, *args, **kwargs):
         self._has_extra_substep_hooks = False
+        self._task_hooks_only = False
         super().__init__(task, *args, **kwargs)
 
     def add_extra_hook(self, hook_name, hook_callable):
         if hook_name in _SUBSTEP_HOOKS:
             self._has_extra_substep_hooks = True
+        self._task_hooks_only = False  # until the next reset looks again
         super().add_extra_hook(hook_name, hook_callable)
 
     def substeps_batchable(self) -> bool:
@@ -69,6 +71,11 @@ class BatchedSubstepEnvironment(composer.Environment):
             and self._physics.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4)
         self._model_ptr, self._data_ptr = self._physics.model.ptr, self._physics.data.ptr
         self._warnings = self._data_ptr.warning.number
+        # With no entity or extra hooks, the task's own step hooks are called directly
+        # (composer's dispatcher would only add its step counter for logging).
+        self._task_hooks_only = not any(
+            hook.entity_hooks or hook.extra_hooks
+            for hook in (self._hooks._before_step, self._hooks._after_step))
         return timestep
 
     def _make_observation_plan(self, first_observation):
@@ -113,8 +120,11 @@ class BatchedSubstepEnvironment(composer.Environment):
     def step(self, action):
         if self._reset_next_step or not self._batch_substeps:
             return super().step(action)
-        physics = self._physics
-        self._hooks.before_step(physics, action, self._random_state)
+        physics, task = self._physics, self._task
+        if self._task_hooks_only:
+            task.before_step(physics, action, self._random_state)
+        else:
+            self._hooks.before_step(physics, action, self._random_state)
         try:
             self._step_physics()
             divergent = False
@@ -123,14 +133,17 @@ class BatchedSubstepEnvironment(composer.Environment):
                 raise
             logging.warning(e)
             divergent = True
-        self._hooks.after_step(physics, self._random_state)
+        if self._task_hooks_only:
+            task.after_step(physics, self._random_state)
+        else:
+            self._hooks.after_step(physics, self._random_state)
 
         if divergent:
             reward, discount, terminating = 0.0, 0.0, True
         else:
-            reward = self._task.get_reward(physics)
-            discount = self._task.get_discount(physics)
-            terminating = (self._task.should_terminate_episode(physics)
+            reward = task.get_reward(physics)
+            discount = task.get_discount(physics)
+            terminating = (task.should_terminate_episode(physics)
                            or (self._time_limit != math.inf
                                and self._physics.time() >= self._time_limit))
         observation = self._observe()

@@ -74,7 +74,8 @@ def test_falls_back_for_substep_hooks():
     env.reset()
     assert not env.substeps_batchable()
     env.step(np.zeros(30))
-    assert len(calls) == 5  # every substep seen
+    assert len(calls) == env.task.physics_steps_per_control_step  # every substep seen
+    assert len(calls) > 1
 
 
 def test_falls_back_for_a_task_with_substep_hooks():
@@ -86,7 +87,8 @@ def test_falls_back_for_a_task_with_substep_hooks():
     env = environment.make(task, seed=0)
     env.reset()
     env.step(np.zeros(30))
-    assert not env.substeps_batchable() and task.substeps == 5
+    assert not env.substeps_batchable()
+    assert task.substeps == task.physics_steps_per_control_step > 1
 
 
 def test_task_observable_with_delay_falls_back():
@@ -107,3 +109,16 @@ def test_divergent_physics_ends_the_episode_like_composer():
         assert env.step(np.zeros(30)).first()  # a fresh episode follows
     assert results[0] == results[1]
     assert results[0][0].last() and results[0][1:] == (0.0, 0.0)
+
+
+def test_step_hooks_added_after_a_reset_are_called():
+    env = tasks.load("relocate_apple", seed=0, time_limit=5)
+    env.reset()
+    calls = []
+    env.add_extra_hook("before_step", lambda physics, action, random_state: calls.append("b"))
+    env.add_extra_hook("after_step", lambda physics, random_state: calls.append("a"))
+    env.step(np.zeros(30))
+    env.reset()
+    env.step(np.zeros(30))
+    assert calls == ["b", "a", "b", "a"]
+    assert env.substeps_batchable()  # step hooks do not see substeps
