@@ -1,92 +1,64 @@
-"""Control steps per second of every relocate task against its raw MuJoCo bound.
+"""Control steps per second: the old scene's raw bound, the new one's, the environment's.
 
-For each task, in one run and interleaved: the composer environment with
-uniform random actions; the raw bound (`mujoco.mj_step(model, data, 5)` on the
-same compiled model, replaying the same controls from the same initial states,
-since contacts change the cost of a step); and Gymnasium-Robotics'
-AdroitHandRelocate-v1 with random actions against its own raw bound. The best
-of --repeats rounds is kept, to suppress noise from other processes.
+For every task, in one run and in interleaved rounds (the fastest of --repeats
+kept, so a noisy moment hits every column alike), and for two kinds of
+episode: uniform random actions, and the scripted grasp-and-carry teacher
+(benchmarks/recorded_states.py), where the hand holds the object and contacts
+cost the most:
+- env: `env.step` of the task in the new default scene (resets and the
+  policy's own time excluded), recording every state it passes;
+- new raw: bare `mj_step(model, data, substeps)` of the new scene's compiled
+  model over those same states and controls;
+- old raw: the same over the old scene's model (`physics=dapg`, 5 substeps).
+Then Gymnasium-Robotics' AdroitHandRelocate-v1 under random actions, against
+its own raw bound.
 
-    python benchmarks/throughput.py            # all tasks
-    python benchmarks/throughput.py --tasks=relocate_apple --episodes=2
-    python benchmarks/throughput.py --out=results/throughput.md   # also write the table
+    python benchmarks/throughput.py --out=results/throughput.md
+    python benchmarks/throughput.py --tasks=relocate_apple --episodes=1 --repeats=1
 """
 
-import os
-import platform
 import time
 
-import mujoco
 import numpy as np
 from absl import app, flags
 
+import recorded_states as rs
 from synergy_suite import fileio, tasks
 
 _TASKS = flags.DEFINE_list("tasks", list(tasks.ALL), "Tasks to measure.")
-_EPISODES = flags.DEFINE_integer("episodes", 3, "Episodes per measurement.")
-_REPEATS = flags.DEFINE_integer("repeats", 3, "Rounds; the fastest is kept.")
+_EPISODES = flags.DEFINE_integer("episodes", 2, "Episodes per task and kind.")
+_REPEATS = flags.DEFINE_integer("repeats", 3, "Interleaved rounds; the fastest is kept.")
 _GYM = flags.DEFINE_bool("gymnasium", True, "Also measure AdroitHandRelocate-v1.")
-_OUT = flags.DEFINE_string("out", None, "Also write the printed table, with the machine "
+_OUT = flags.DEFINE_string("out", None, "Also write the printed report, with the machine "
                            "and versions, to this markdown file.")
+KINDS = ("random", "scripted")
+# The issue's targets, checked in the summary.
+NEW_OVER_OLD = {"scripted": 2.0, "random": 1.5}
+ENV_OVER_RAW = 0.9
 
 
-def _time_env(env, initial_seeds, actions):
-    """Seconds spent in env.step (resets excluded) and the initial states seen."""
-    elapsed, states = 0.0, []
-    for seed, episode_actions in zip(initial_seeds, actions):
-        env.random_state.seed(seed)  # the same episodes every round
-        env.reset()
-        states.append(env.physics.get_state().copy())
-        start = time.perf_counter()
-        for action in episode_actions:
-            env.step(action)
-        elapsed += time.perf_counter() - start
-    return elapsed, states
-
-
-def _physics_state(model, data):
-    state = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_PHYSICS))
-    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_PHYSICS)
-    return state
-
-
-def _time_raw(model, states, controls, n_sub_steps):
-    """Seconds of bare mj_step over the same controls from the same states."""
-    data = mujoco.MjData(model)
-    elapsed = 0.0
-    for state, episode_controls in zip(states, controls):
-        mujoco.mj_resetData(model, data)
-        mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_PHYSICS)
-        mujoco.mj_forward(model, data)
-        start = time.perf_counter()
-        for ctrl in episode_controls:
-            data.ctrl[:] = ctrl
-            mujoco.mj_step(model, data, n_sub_steps)
-        elapsed += time.perf_counter() - start
-    return elapsed
-
-
-def measure_task(name, episodes, repeats, seed=0):
-    env = tasks.load(name, seed=seed)
+def measure_task(name, episodes, repeats):
+    """{kind: (env, new raw, old raw)} in control steps/s, best of `repeats` rounds."""
+    env = tasks.load(name, seed=0)
     env.reset()
-    steps = env.task.config.time_limit
-    rng = np.random.RandomState(seed)
-    spec = env.action_spec()
-    actions = rng.uniform(spec.minimum, spec.maximum, (episodes, steps) + spec.shape)
-    controls = np.array([[env.task.action_space.to_control(a) for a in ep] for ep in actions])
-    model = env.physics.model.ptr
-    n_sub = int(round(env.task.control_timestep / env.task.physics_timestep))
-    seeds = list(range(1000, 1000 + episodes))
-    env_best = raw_best = np.inf
+    new_model, new_substeps = env.physics.model.ptr, rs.substeps_of(env)
+    old_model, old_substeps = rs.compiled_model(name, physics="dapg")
+    best = {kind: [np.inf, np.inf, np.inf] for kind in KINDS}
+    steps = {}
     for _ in range(repeats):
-        env_time, states = _time_env(env, seeds, actions)
-        raw_time = _time_raw(model, states, controls, n_sub)
-        env_best, raw_best = min(env_best, env_time), min(raw_best, raw_time)
-    total = episodes * steps
-    return total / env_best, total / raw_best
+        for kind in KINDS:
+            records = rs.record(env, episodes, kind)
+            steps[kind] = len(records)
+            times = (records.env_seconds,
+                     rs.replay_seconds(new_model, records, new_substeps),
+                     rs.replay_seconds(old_model, records, old_substeps))
+            best[kind] = [min(b, t) for b, t in zip(best[kind], times)]
+    return {kind: tuple(steps[kind] / t for t in best[kind]) for kind in KINDS}
 
 
 def measure_gymnasium(episodes, repeats, seed=0, steps=200):
+    """(env steps/s, raw bound) of AdroitHandRelocate-v1 under random actions."""
+    import mujoco
     import gymnasium
     import gymnasium_robotics  # registers the Adroit environments
 
@@ -96,61 +68,64 @@ def measure_gymnasium(episodes, repeats, seed=0, steps=200):
     actions = np.array([[env.action_space.sample() for _ in range(steps)]
                         for _ in range(episodes)])
     base = env.unwrapped
-    model, n_sub = base.model, base.frame_skip
+    model, substeps = base.model, base.frame_skip
+    size = mujoco.mj_stateSize(model, rs.STATE)
     env_best = raw_best = np.inf
     for _ in range(repeats):
         elapsed, states, controls = 0.0, [], []
         for e in range(episodes):
             env.reset(seed=seed + e)
-            states.append(_physics_state(model, base.data))
-            episode_controls = []
-            start = time.perf_counter()
             for action in actions[e]:
+                state = np.empty(size)
+                mujoco.mj_getState(model, base.data, state, rs.STATE)
+                start = time.perf_counter()
                 env.step(action)
-                episode_controls.append(base.data.ctrl.copy())
-            elapsed += time.perf_counter() - start
-            controls.append(episode_controls)
-        raw = _time_raw(model, states, controls, n_sub)
-        env_best, raw_best = min(env_best, elapsed), min(raw_best, raw)
+                elapsed += time.perf_counter() - start
+                states.append(state)
+                controls.append(base.data.ctrl.copy())
+        records = rs.Records(np.array(states), np.array(controls), 0.0, elapsed)
+        env_best = min(env_best, elapsed)
+        raw_best = min(raw_best, rs.replay_seconds(model, records, substeps))
     env.close()
     return episodes * steps / env_best, episodes * steps / raw_best
-
-
-def _machine():
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(l.split(":", 1)[1].strip() for l in f if l.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    from importlib.metadata import version
-    return (f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, "
-            f"MuJoCo {mujoco.__version__}, dm_control {version('dm-control')}")
 
 
 def main(argv):
     del argv
     lines = []
 
-    def emit(line):
+    def emit(line=""):
         print(line, flush=True)
         lines.append(line)
 
-    emit(f"{'task':24s} {'env steps/s':>12s} {'raw bound':>10s} {'ratio':>6s}")
-    ratios, rates = [], []
+    emit(f"{'task':22s} {'episodes':9s} {'old raw':>8s} {'new raw':>8s} {'new/old':>8s} "
+         f"{'env':>7s} {'env/new raw':>11s}")
+    rates = {}
     for name in _TASKS.value:
-        env_rate, raw_rate = measure_task(name, _EPISODES.value, _REPEATS.value)
-        ratios.append(env_rate / raw_rate)
-        rates.append(env_rate)
-        emit(f"{name:24s} {env_rate:12.0f} {raw_rate:10.0f} {env_rate / raw_rate:6.3f}")
-    emit(f"{'mean':24s} {np.mean(rates):12.0f} {'':10s} {np.mean(ratios):6.3f}"
-         f"   (target >= 0.9 of the raw bound)")
+        rates[name] = measure_task(name, _EPISODES.value, _REPEATS.value)
+        for kind in KINDS:
+            env_rate, new_raw, old_raw = rates[name][kind]
+            emit(f"{name:22s} {kind:9s} {old_raw:8.0f} {new_raw:8.0f} "
+                 f"{new_raw / old_raw:8.2f} {env_rate:7.0f} {env_rate / new_raw:11.3f}")
+    emit("(control steps/s; old raw: mj_step x 5 in the dapg scene; new raw: mj_step x 2 in "
+         "the default scene; both on the states env passed through)")
+    emit()
+    for kind in KINDS:
+        gains = [rates[n][kind][1] / rates[n][kind][2] for n in rates]
+        env_ratios = [rates[n][kind][0] / rates[n][kind][1] for n in rates]
+        emit(f"{kind:9s} new/old raw: min {min(gains):.2f}, mean {np.mean(gains):.2f} "
+             f"(target >= {NEW_OVER_OLD[kind]} on every task: "
+             f"{'met' if min(gains) >= NEW_OVER_OLD[kind] else 'MISSED'}); env/new raw: "
+             f"min {min(env_ratios):.3f}, mean {np.mean(env_ratios):.3f} (target >= "
+             f"{ENV_OVER_RAW}: {'met' if min(env_ratios) >= ENV_OVER_RAW else 'MISSED'})")
+    mean_env = np.mean([rates[n]["random"][0] for n in rates])
+    emit(f"synergy_suite mean env steps/s, random actions: {mean_env:.0f}")
     if _GYM.value:
         gym_rate, gym_raw = measure_gymnasium(_EPISODES.value, _REPEATS.value)
-        emit(f"{'gymnasium Relocate-v1':24s} {gym_rate:12.0f} {gym_raw:10.0f} "
-             f"{gym_rate / gym_raw:6.3f}")
-        emit(f"synergy_suite mean steps/s / gymnasium steps/s: "
-             f"{np.mean(rates) / gym_rate:.3f}")
+        emit(f"gymnasium AdroitHandRelocate-v1, random actions: env {gym_rate:.0f} steps/s, "
+             f"raw {gym_raw:.0f}, env/raw {gym_rate / gym_raw:.3f}")
+        emit(f"synergy_suite mean steps/s / gymnasium steps/s: {mean_env / gym_rate:.3f} "
+             f"(target >= 1: {'met' if mean_env >= gym_rate else 'MISSED'})")
     if _OUT.value:
         flags_used = (f"--episodes={_EPISODES.value} --repeats={_REPEATS.value}"
                       + ("" if _GYM.value else " --nogymnasium")
@@ -158,7 +133,7 @@ def main(argv):
                          else f" --tasks={','.join(_TASKS.value)}"))
         text = ("# Throughput (generated by benchmarks/throughput.py)\n\n"
                 f"Command: `python benchmarks/throughput.py {flags_used} --out={_OUT.value}`  \n"
-                f"Machine: {_machine()}  \n"
+                f"Machine: {rs.machine()}  \n"
                 f"Date: {time.strftime('%Y-%m-%d %H:%M %Z')}\n\n```\n"
                 + "\n".join(lines) + "\n```\n")
         fileio.atomic_write(_OUT.value, text.encode())

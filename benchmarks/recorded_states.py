@@ -1,0 +1,144 @@
+"""Physics states recorded along episodes, and bare mj_step replayed over them.
+
+Shared by the step benchmarks. Why recorded states: a step's cost depends on
+its contacts, so a grasp is timed on the states a grasp goes through, not on a
+hand flailing in the air. Each record is one control step: the full
+integration state (positions, velocities, warm start, controls) before it and
+the controls it applied. Replaying sets each state and times only
+`mj_step(model, data, substeps)`, so a model with other solver options or
+another step size is timed on the very same states.
+"""
+
+import dataclasses
+import time
+from typing import List
+
+import mujoco
+import numpy as np
+
+from synergy_suite import tasks
+from synergy_suite.tasks import scripted_policy
+
+STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+# The scripted grasp-and-carry of every benchmark and of the fidelity check: the
+# default plan with its arm's gravity fed forward (no per-object setting).
+TEACHER_PLAN = scripted_policy.RelocatePlan(gravity_compensation=True)
+
+
+@dataclasses.dataclass
+class Records:
+    states: np.ndarray  # (steps, state size)
+    controls: np.ndarray  # (steps, nu)
+    contacts: float  # mean contacts per control step while recording
+    env_seconds: float  # spent in env.step while recording (resets and policy excluded)
+
+    def __len__(self):
+        return len(self.states)
+
+
+def record(env, episodes: int, policy: str = "scripted", seed: int = 0) -> Records:
+    """Records of `episodes` episodes of `env` under the scripted teacher or
+    uniform random actions (seeded)."""
+    model = env.physics.model.ptr
+    size = mujoco.mj_stateSize(model, STATE)
+    spec = env.action_spec()
+    rng = np.random.RandomState(seed)
+    env.random_state.seed(seed)
+    states, controls, contacts, env_seconds = [], [], [], 0.0
+    for _ in range(episodes):
+        timestep = env.reset()
+        act = (scripted_policy.ScriptedRelocatePolicy(env, TEACHER_PLAN)
+               if policy == "scripted" else
+               lambda _: rng.uniform(spec.minimum, spec.maximum, spec.shape))
+        while not timestep.last():
+            action = act(timestep)
+            data = env.physics.data.ptr
+            state = np.empty(size)
+            mujoco.mj_getState(model, data, state, STATE)
+            states.append(state)
+            space = env.task.action_space
+            controls.append(space.to_control(space.validate(action)))
+            start = time.perf_counter()
+            timestep = env.step(action)
+            env_seconds += time.perf_counter() - start
+            contacts.append(env.physics.data.ptr.ncon)
+    return Records(np.array(states), np.array(controls), float(np.mean(contacts)),
+                   env_seconds)
+
+
+def replay_seconds(model, records: Records, substeps: int) -> float:
+    """Seconds of bare `mj_step(model, data, substeps)` over the records."""
+    data = mujoco.MjData(model)
+    elapsed = 0.0
+    for state, control in zip(records.states, records.controls):
+        mujoco.mj_setState(model, data, state, STATE)
+        data.ctrl[:] = control
+        start = time.perf_counter()
+        mujoco.mj_step(model, data, substeps)
+        elapsed += time.perf_counter() - start
+    return elapsed
+
+
+def control_steps_per_second(model, records: Records, substeps: int,
+                             repeats: int) -> float:
+    """The raw bound: control steps/s of bare mj_step, best of `repeats`."""
+    best = min(replay_seconds(model, records, substeps) for _ in range(repeats))
+    return len(records) / best
+
+
+def compiled_model(task_name: str, **task_kwargs):
+    """The compiled MjModel of a task, and its substeps per control step."""
+    env = tasks.load(task_name, seed=0, **task_kwargs)
+    env.reset()
+    return env.physics.model.ptr, substeps_of(env)
+
+
+def substeps_of(env) -> int:
+    return int(round(env.task.control_timestep / env.task.physics_timestep))
+
+
+def machine() -> str:
+    import os
+    import platform
+    from importlib.metadata import version
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(l.split(":", 1)[1].strip() for l in f if l.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return (f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, "
+            f"MuJoCo {mujoco.__version__}, dm_control {version('dm-control')}")
+
+
+def timer_shares(model, records: Records, substeps: int) -> List[tuple]:
+    """(stage, share of mj_step, us per physics step) from MuJoCo's own timers."""
+    data = mujoco.MjData(model)
+    for state, control in zip(records.states, records.controls):
+        mujoco.mj_setState(model, data, state, STATE)
+        data.ctrl[:] = control
+        mujoco.mj_step(model, data, substeps)
+    step = data.timer[mujoco.mjtTimer.mjTIMER_STEP]
+    rows = []
+    for label, timer in TIMER_STAGES:
+        duration = data.timer[timer].duration
+        rows.append((label, duration / step.duration, 1e6 * duration / step.number))
+    rows.append(("mj_step total", 1.0, 1e6 * step.duration / step.number))
+    return rows
+
+
+_T = mujoco.mjtTimer
+# The stages of mj_step that do not overlap (their sum is nearly the whole step).
+TIMER_STAGES = (
+    ("kinematics", _T.mjTIMER_POS_KINEMATICS),
+    ("inertia", _T.mjTIMER_POS_INERTIA),
+    ("collision: broad phase", _T.mjTIMER_COL_BROAD),
+    ("collision: narrow phase", _T.mjTIMER_COL_NARROW),
+    ("constraint: make", _T.mjTIMER_POS_MAKE),
+    ("constraint: project", _T.mjTIMER_POS_PROJECT),
+    ("velocity", _T.mjTIMER_VELOCITY),
+    ("actuation", _T.mjTIMER_ACTUATION),
+    ("constraint solver (incl. noslip)", _T.mjTIMER_CONSTRAINT),
+    ("advance (integrator)", _T.mjTIMER_ADVANCE),
+)
