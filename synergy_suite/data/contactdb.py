@@ -32,9 +32,14 @@ def load_contact_map(path) -> Tuple[trimesh.Trimesh, np.ndarray]:
         raise ContactMapError(f"{path}: not a readable mesh ({e})") from e
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ContactMapError(f"{path}: the mesh has no triangles")
+    if not np.isfinite(np.asarray(mesh.vertices, np.float64)).all():
+        raise ContactMapError(f"{path}: the mesh has non-finite (NaN or inf) vertices")
     if mesh.visual.kind != "vertex":
         raise ContactMapError(f"{path}: no per-vertex colours, so no contact values")
     values = mesh.visual.vertex_colors[:, 0].astype(np.float64) / 255.0
+    if not (values > 0).any():
+        raise ContactMapError(f"{path}: the contact map is all zero (no vertex has any "
+                              "red, so nothing was observed)")
     return mesh, values
 
 

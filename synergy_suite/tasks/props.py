@@ -34,6 +34,17 @@ class MeshError(ValueError):
     """A mesh that cannot become a prop; the message names the file and problem."""
 
 
+def _positive_number(value, what: str, unit: str, source: str) -> float:
+    """`value` as a float if it is a finite positive number, else a MeshError."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                         np.floating)):
+        raise MeshError(f"{source}: {what} must be a positive number ({unit}), got "
+                        f"{value!r}")
+    if not (np.isfinite(value) and value > 0):
+        raise MeshError(f"{source}: {what} must be a positive number ({unit}), got {value}")
+    return float(value)
+
+
 @dataclasses.dataclass(frozen=True)
 class VisualPart:
     mesh: trimesh.Trimesh
@@ -66,16 +77,21 @@ def _validate_parts(parts, source):
             )
 
 
-def _point_in_triangles(point, triangles, eps=1e-9):
-    """Whether `point` (on the triangles' plane) lies in any of them."""
+def _contains_projection(point, triangles, normals, eps=1e-9):
+    """Per triangle: whether `point`, projected onto the triangle's plane, lies in it.
+
+    Vectorized over all triangles: a scanned hull has tens of thousands.
+    """
     a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
-    v0, v1, v2 = c - a, b - a, point - a
+    p = point - ((point - a) * normals).sum(1)[:, None] * normals
+    v0, v1, v2 = c - a, b - a, p - a
     d00, d01, d11 = (v0 * v0).sum(1), (v0 * v1).sum(1), (v1 * v1).sum(1)
     d02, d12 = (v0 * v2).sum(1), (v1 * v2).sum(1)
     denom = d00 * d11 - d01 * d01
-    u = (d11 * d02 - d01 * d12) / denom
-    v = (d00 * d12 - d01 * d02) / denom
-    return bool(np.any((u >= -eps) & (v >= -eps) & (u + v <= 1 + eps)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = (d11 * d02 - d01 * d12) / denom
+        v = (d00 * d12 - d01 * d02) / denom
+    return (denom > 0) & (u >= -eps) & (v >= -eps) & (u + v <= 1 + eps)
 
 
 def resting_rotation(parts: Sequence[trimesh.Trimesh], center_of_mass) -> np.ndarray:
@@ -86,18 +102,20 @@ def resting_rotation(parts: Sequence[trimesh.Trimesh], center_of_mass) -> np.nda
     to straight down is turned to face -z. Without this an object modelled a
     little off its rest (a flashlight's wider head) tips and sinks after release.
     """
-    hull = trimesh.Trimesh(np.concatenate([p.vertices for p in parts])).convex_hull
-    normals, origins = hull.face_normals, hull.triangles[:, 0]
-    offsets = (normals * origins).sum(1)
-    planes = np.round(np.concatenate([normals, offsets[:, None]], axis=1), 6)
-    best, best_cos = None, -np.inf
-    for plane in np.unique(planes, axis=0):
-        members = np.all(planes == plane, axis=1)
-        normal = normals[members][0]
-        projected = center_of_mass - ((normal @ center_of_mass) - offsets[members][0]) * normal
-        if -normal[2] > best_cos and _point_in_triangles(projected, hull.triangles[members]):
-            best, best_cos = normal, -normal[2]
-    if best is None or best_cos > 1 - 1e-12:
+    # Parts are convex: one part is its own hull (a second qhull run on a scan's
+    # hull cost as much as the rest of a load).
+    hull = parts[0] if len(parts) == 1 else trimesh.Trimesh(
+        np.concatenate([p.vertices for p in parts])).convex_hull
+    normals = hull.face_normals
+    inside = _contains_projection(np.asarray(center_of_mass, np.float64), hull.triangles,
+                                  normals)
+    if not inside.any():
+        return np.eye(4)
+    # Coplanar triangles share a normal, so a face of the hull counts once.
+    downward = np.where(inside, -normals[:, 2], -np.inf)
+    best = normals[int(np.argmax(downward))]
+    best_cos = float(-best[2])
+    if best_cos > 1 - 1e-12:
         return np.eye(4)
     # The smallest rotation taking `best` to -z: no spurious yaw.
     axis = np.cross(best, [0.0, 0.0, -1.0])
@@ -120,8 +138,7 @@ class MeshProp(composer.Entity):
                source: str = "<mesh>", decomposition_source: str = "given"):
         if not collision_parts:
             raise MeshError(f"{source}: no collision parts")
-        if not (np.isfinite(mass) and mass > 0):
-            raise MeshError(f"{source}: mass must be a positive number, got {mass}")
+        mass = _positive_number(mass, "mass", "kg", source)
         _validate_parts(collision_parts, source)
         volume, com = _mass_properties(collision_parts)
         shift = resting_rotation(collision_parts, com) @ (
@@ -206,13 +223,18 @@ class MeshProp(composer.Entity):
         """A prop from any mesh file trimesh reads (STL, OBJ, PLY, ...).
 
         Give `mass` (kg) or `density` (kg/m^3), not both; by default a density
-        of 500 kg/m^3. `scale` multiplies the file's coordinates into metres.
+        of 500 kg/m^3, over the mesh's own volume when it is watertight (a
+        concave mesh's convex parts enclose more), else over its convex parts.
+        `scale` multiplies the file's coordinates into metres.
         """
         path = pathlib.Path(path)
         if mass is not None and density is not None:
             raise ValueError(f"{path}: give mass or density, not both")
-        if not (np.isfinite(scale) and scale > 0):
-            raise MeshError(f"{path}: scale must be a positive number, got {scale}")
+        scale = _positive_number(scale, "scale", "file units to metres", str(path))
+        if mass is not None:
+            mass = _positive_number(mass, "mass", "kg", str(path))
+        if density is not None:
+            density = _positive_number(density, "density", "kg/m^3", str(path))
         mesh, content = _read_mesh(path)
         extent = float(np.max(mesh.extents)) * scale
         if not MIN_EXTENT_M <= extent <= MAX_EXTENT_M:
@@ -227,8 +249,8 @@ class MeshProp(composer.Entity):
         parts = [p.copy().apply_transform(scaling) for p in parts]
         _validate_parts(parts, str(path))
         if mass is None:
-            mass = (DEFAULT_DENSITY if density is None else density) * sum(
-                p.volume for p in parts)
+            mass = (DEFAULT_DENSITY if density is None else density) * solid_volume(
+                mesh, parts, scale)
         visual = VisualPart(mesh.copy().apply_transform(scaling), tuple(rgba))
         return cls(name=name or _model_name(path.stem), collision_parts=parts,
                    visual_parts=[visual], mass=mass, source=str(path),
@@ -245,6 +267,14 @@ class MeshPropObservables(composer.Observables):
     @composer.observable
     def orientation(self):
         return observable.Generic(lambda physics: self._entity.get_pose(physics)[1])
+
+
+def solid_volume(mesh: trimesh.Trimesh, parts, scale: float) -> float:
+    """The volume (m^3) of the solid: the mesh's own if it is watertight, else
+    its convex parts' (which enclose a concave mesh's hollows too)."""
+    if mesh.is_watertight and mesh.volume > 0:
+        return float(mesh.volume) * scale ** 3
+    return float(sum(p.volume for p in parts))
 
 
 def _model_name(stem):

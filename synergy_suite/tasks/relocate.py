@@ -106,6 +106,11 @@ class Relocate(composer.Task):
         self._arena = arena or arena_lib.TableArena()
         self._hand = hand or adroit.AdroitHand()
         self._prop = prop
+        if prop.parent is not None:  # composer attaches an entity to one parent only
+            raise ValueError(
+                f"prop {prop.mjcf_model.model!r} already belongs to another task; build a "
+                "prop per task (MeshProp.from_file again: its convex parts come from "
+                "the cache; or objects.make)")
         self._arena.attach(self._hand)
         self._arena.add_free_entity(self._prop)
         options = config.physics_options

@@ -78,3 +78,14 @@ def test_cnf_benchmark_prints_both_objectives():
     for objective in ("flow_matching", "likelihood"):
         assert re.search(rf"\| {objective} \| [\d.]+ \| [\d.]+ \| [\d.]+ \|", result.stdout)
     assert "likelihood / flow matching step time" in result.stdout
+
+
+def test_mesh_loading_benchmark_splits_the_first_load_and_times_the_second():
+    out = _run("mesh_loading.py", "--faces=2000")
+    for scan in ("convex ellipsoid", "ring \\(CoACD\\)"):
+        row = re.search(rf"{scan}\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)\s+([\d.]+)", out)
+        assert row, out
+        faces, first, coacd, rest, second = (float(g) for g in row.groups())
+        assert faces > 1000 and abs(first - coacd - rest) < 0.02 and second > 0
+    assert re.search(r"ring \(CoACD\)\s+\d+\s+[\d.]+\s+([\d.]+)", out)[1] != "0.00"  # it ran
+    assert re.search(r"second load: worst [\d.]+ s \(target <= 2 s: (met|MISSED)\)", out)

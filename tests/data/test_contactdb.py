@@ -77,3 +77,16 @@ def test_bad_maps_have_clear_errors(tmp_path):
     mesh = trimesh.creation.icosphere(subdivisions=1)
     with pytest.raises(contactdb.ContactMapError, match="3 contact values for 42 vertices"):
         contactdb.sample_contact_points(mesh, np.ones(3))
+
+
+def test_loading_alone_refuses_nan_vertices_and_all_zero_maps(tmp_path):
+    nan, zero, good = tmp_path / "nan.ply", tmp_path / "zero.ply", tmp_path / "good.ply"
+    _write_map(nan, _cap, nan=True)
+    _write_map(zero, lambda v: np.zeros(len(v)))
+    _write_map(good, _cap)
+    with pytest.raises(contactdb.ContactMapError, match="nan.ply: the mesh has non-finite"):
+        contactdb.load_contact_map(nan)
+    with pytest.raises(contactdb.ContactMapError, match="zero.ply: the contact map is all zero"):
+        contactdb.load_contact_map(zero)
+    mesh, values = contactdb.load_contact_map(good)
+    assert len(values) == len(mesh.vertices) and values.max() == 1.0

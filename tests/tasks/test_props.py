@@ -177,3 +177,61 @@ def test_resting_rotation_turns_a_tilted_box_onto_a_face():
                           visual_parts=[], mass=0.1)
     np.testing.assert_allclose(prop.extents, [0.1, 0.06, 0.02], atol=1e-9)
     assert prop.rest_height == pytest.approx(0.01)
+
+
+def _resting_face_by_brute_force(hull, com):
+    """The most downward hull face whose plane holds com's projection inside it,
+    by the definition, one face at a time (the reference for resting_rotation)."""
+    best = None
+    for triangle, normal in zip(hull.triangles, hull.face_normals):
+        p = com - ((com - triangle[0]) @ normal) * normal
+        # p inside the triangle: the three sub-triangles' normals all agree with it.
+        signs = [np.cross(triangle[(k + 1) % 3] - triangle[k], p - triangle[k]) @ normal
+                 for k in range(3)]
+        if min(signs) >= -1e-15 and (best is None or normal[2] < best[2]):
+            best = normal
+    return best
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_resting_rotation_turns_the_resting_face_of_any_hull_down(seed):
+    rng = np.random.default_rng(seed)
+    cloud = rng.normal(size=(60, 3)) * [0.05, 0.03, 0.02]
+    hull = trimesh.Trimesh(cloud).convex_hull
+    com = hull.center_mass + rng.normal(size=3) * 0.003
+    expected = _resting_face_by_brute_force(hull, com)
+    rotation = props.resting_rotation([hull], com)
+    np.testing.assert_allclose(rotation[:3, :3] @ expected, [0, 0, -1], atol=1e-9)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(mass="heavy"), r"mass must be a positive number \(kg\), got 'heavy'"),
+    (dict(mass=-1.0), r"mass must be a positive number \(kg\), got -1.0"),
+    (dict(density=-5.0), r"density must be a positive number \(kg/m\^3\), got -5.0"),
+    (dict(density="wood"), r"density must be a positive number \(kg/m\^3\), got 'wood'"),
+    (dict(scale="mm"), r"scale must be a positive number .*got 'mm'"),
+])
+def test_bad_mass_density_and_scale_name_the_file_and_the_argument(tmp_path, kwargs, message):
+    path = tmp_path / "box.stl"
+    trimesh.creation.box(extents=(0.04, 0.05, 0.06)).export(path)
+    with pytest.raises(props.MeshError, match=rf"box.stl: {message}"):
+        props.MeshProp.from_file(path, **kwargs)
+
+
+def test_density_of_a_watertight_concave_mesh_uses_its_own_volume(torus_cache):
+    path, cache, mesh, _ = torus_cache
+    assert mesh.is_watertight
+    prop = props.MeshProp.from_file(path, density=1000.0, cache_dir=cache)
+    assert prop.mass == pytest.approx(1000.0 * mesh.volume, rel=1e-6)  # STL: float32
+    parts = sum(p.volume for p in prop.collision_parts)
+    assert parts > 1.05 * mesh.volume  # the convex parts would have counted more
+    scaled = props.MeshProp.from_file(path, scale=2.0, density=1000.0, cache_dir=cache)
+    assert scaled.mass == pytest.approx(8 * prop.mass, rel=1e-6)
+
+
+def test_a_prop_in_one_task_is_refused_by_a_second_with_a_clear_error():
+    prop = objects.make("apple")
+    tasks.Relocate(prop)
+    with pytest.raises(ValueError, match="prop 'apple' already belongs to another task; "
+                                         "build a prop per task"):
+        tasks.Relocate(prop)
