@@ -13,7 +13,7 @@ import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 import numpy as np
 from absl import app, flags
 
-from synergy_suite import fileio, tasks
+from synergy_suite import cli, fileio, tasks
 from synergy_suite.tasks import action_spaces
 
 _TASK = flags.DEFINE_string("task", "relocate_apple", "Task.")
@@ -58,4 +58,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

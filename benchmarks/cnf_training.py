@@ -10,7 +10,7 @@ import synergy_suite  # noqa: F401
 import numpy as np
 from absl import app, flags
 
-from synergy_suite import fileio
+from synergy_suite import cli, fileio
 from synergy_suite.models import training
 
 _STEPS = flags.DEFINE_list("steps", ["20", "3"], "Timed steps: flow matching, likelihood.")
@@ -63,4 +63,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

@@ -16,7 +16,7 @@ import numpy as np
 import trimesh
 from absl import app, flags
 
-from synergy_suite import fileio
+from synergy_suite import cli, fileio
 from synergy_suite.tasks import props
 
 _FACES = flags.DEFINE_integer("faces", 100_000, "About how many faces each scan has.")
@@ -100,4 +100,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

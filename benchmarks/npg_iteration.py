@@ -15,7 +15,7 @@ import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 import numpy as np
 from absl import app, flags
 
-from synergy_suite import fileio
+from synergy_suite import cli, fileio
 from synergy_suite.agents import executors
 from synergy_suite.agents.npg import acting, builder
 from synergy_suite.agents.npg.config import TrainConfig
@@ -116,4 +116,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

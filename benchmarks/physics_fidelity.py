@@ -27,7 +27,7 @@ from absl import app, flags
 from tqdm import tqdm
 
 import recorded_states as rs
-from synergy_suite import evaluation, fileio, tasks
+from synergy_suite import cli, evaluation, fileio, tasks
 from synergy_suite.tasks import objects, physics, relocate, scripted_policy
 
 _OBJECTS = flags.DEFINE_list("objects", list(objects.NAMES), "Objects to check.")
@@ -185,4 +185,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

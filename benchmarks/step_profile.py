@@ -23,7 +23,7 @@ import numpy as np
 from absl import app, flags
 
 import recorded_states as rs
-from synergy_suite import fileio, tasks
+from synergy_suite import cli, fileio, tasks
 from synergy_suite.tasks import environment, physics
 
 _TASKS = flags.DEFINE_list("tasks", list(tasks.ALL), "Tasks to profile.")
@@ -167,4 +167,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

@@ -23,7 +23,7 @@ import numpy as np
 from absl import app, flags
 
 import recorded_states as rs
-from synergy_suite import fileio, tasks
+from synergy_suite import cli, fileio, tasks
 
 _TASKS = flags.DEFINE_list("tasks", list(tasks.ALL), "Tasks to measure.")
 _EPISODES = flags.DEFINE_integer("episodes", 2, "Episodes per task and kind.")
@@ -140,4 +140,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

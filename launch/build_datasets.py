@@ -12,6 +12,7 @@ import time
 import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loads
 from absl import app, flags
 
+from synergy_suite import cli
 from synergy_suite.data import synthesis
 from synergy_suite.tasks import objects
 
@@ -68,4 +69,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

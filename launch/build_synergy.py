@@ -20,7 +20,7 @@ import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loa
 import numpy as np
 from absl import app, flags
 
-from synergy_suite import fileio
+from synergy_suite import cli, fileio
 from synergy_suite.data import datasets, synthesis
 from synergy_suite.models import build, reports, synergy, training
 from synergy_suite.tasks import objects
@@ -133,4 +133,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

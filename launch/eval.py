@@ -38,7 +38,7 @@ import numpy as np
 from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
-from synergy_suite import evaluation, tasks
+from synergy_suite import cli, evaluation, tasks
 from synergy_suite.tasks import physics, relocate
 from synergy_suite.fileio import atomic_write
 from synergy_suite.agents.npg import acting, builder
@@ -155,6 +155,9 @@ def _run_config(path):
 
     if os.path.isdir(path):
         path = os.path.join(path, training.CHECKPOINT_NAME)
+    if not os.path.exists(path):
+        raise app.UsageError(f"--checkpoint/--teacher_of: {path} does not exist (give a "
+                             f"{training.CHECKPOINT_NAME} file or the run's workdir)")
     try:
         state = training.load_checkpoint(path)
     except (FileNotFoundError, training.CheckpointError) as e:
@@ -341,4 +344,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

@@ -19,7 +19,7 @@ import time
 import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loads
 from absl import app, flags
 
-from synergy_suite import fileio
+from synergy_suite import cli, fileio
 from synergy_suite.agents import experiment
 from synergy_suite.agents.npg import config as config_lib, teacher
 from synergy_suite.tasks import action_spaces, objects, physics, relocate
@@ -131,4 +131,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

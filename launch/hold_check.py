@@ -15,7 +15,7 @@ import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loa
 from absl import app, flags
 from tqdm import tqdm
 
-from synergy_suite import fileio
+from synergy_suite import cli, fileio
 from synergy_suite.data import grasps, synthesis
 from synergy_suite.tasks import objects
 
@@ -68,4 +68,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

@@ -9,7 +9,7 @@ from absl import app, flags
 from dm_control.mujoco import engine
 from PIL import Image, ImageDraw
 
-from synergy_suite import fileio, tasks
+from synergy_suite import cli, fileio, tasks
 from synergy_suite.tasks import objects
 
 _OUT = flags.DEFINE_string("out", "results/objects.png", "Output PNG.")
@@ -44,4 +44,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

@@ -14,7 +14,7 @@ import numpy as np
 from absl import app, flags
 from tqdm import tqdm
 
-from synergy_suite import evaluation, fileio, tasks
+from synergy_suite import cli, evaluation, fileio, tasks
 from synergy_suite.tasks import action_spaces, objects, scripted_policy
 
 _OUT = flags.DEFINE_string("out", "results/scripted_reference", "Output folder.")
@@ -86,4 +86,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

@@ -14,7 +14,7 @@ import re
 
 from absl import app, flags
 
-from synergy_suite import fileio
+from synergy_suite import cli, fileio
 
 _REPORTS = flags.DEFINE_string("reports", None, "Folder of eval.py --report files.",
                                required=True)
@@ -56,4 +56,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)

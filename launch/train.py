@@ -15,7 +15,7 @@ import os
 from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
-from synergy_suite import tasks
+from synergy_suite import cli, tasks
 from synergy_suite.tasks import physics, relocate
 from synergy_suite.agents import executors
 from synergy_suite.agents.npg import builder, config as config_lib, teacher, training
@@ -134,4 +134,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    app.run(main)
+    cli.run(main)
