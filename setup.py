@@ -29,6 +29,8 @@ setup(
         "optax>=0.2.5,<0.3",  # optax.tree.norm
         "matplotlib>=3.7,<4",  # learning curves
         "scipy>=1.10,<2",  # trimesh's convex hulls, GAE's linear filter
+        # Farama's maintained dm_env -> Gymnasium adapter (tasks/gymnasium_view.py).
+        "shimmy>=2.0,<3",
         "tensorboardX>=2.6,<3",  # TensorBoard event files without TensorFlow
         "tqdm>=4.60,<5",
         "trimesh>=4.0,<6",
