@@ -18,7 +18,6 @@ interrupted run resumes where it stopped.
 """
 
 import dataclasses
-import io
 import json
 import os
 
@@ -121,10 +120,7 @@ def histograms(rows, new_label, path):
     axes[0, 0].set_title("Eq. 10 return of the scripted teacher, old and new scene")
     axes[-1, 0].set_xlabel("episode return")
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=90)
-    plt.close(fig)
-    fileio.atomic_write(path, buffer.getvalue())
+    fileio.save_figure(fig, path, dpi=90)
 
 
 def main(argv):

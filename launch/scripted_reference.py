@@ -6,7 +6,6 @@ Runs `tasks.scripted_policy` on every (object, action space) and writes
 `table.md` (success % and mean return) and `success.png` (grouped bars).
 """
 
-import io
 import os
 
 import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loads
@@ -54,10 +53,7 @@ def bar_chart(results, names, spaces, path):
     ax.grid(axis="y", alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=100)
-    plt.close(fig)
-    fileio.atomic_write(path, buffer.getvalue())
+    fileio.save_figure(fig, path, dpi=100)
 
 
 def main(argv):

@@ -29,3 +29,15 @@ def atomic_write(path: str, data: bytes):
     with atomic_output(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(data)
+
+
+def save_figure(figure, path: str, dpi: int = 100):
+    """A matplotlib figure as a PNG, written atomically; the figure is closed."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi)
+    plt.close(figure)
+    atomic_write(path, buffer.getvalue())
