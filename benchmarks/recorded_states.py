@@ -109,7 +109,8 @@ def machine() -> str:
     except (OSError, StopIteration):
         pass
     return (f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, "
-            f"MuJoCo {mujoco.__version__}, dm_control {version('dm-control')}")
+            f"MuJoCo {mujoco.__version__}, dm_control {version('dm-control')}, "
+            f"JAX {version('jax')}")
 
 
 def write_report(path: str, title: str, script: str, flags_used: str, lines,
