@@ -6,6 +6,12 @@ import pytest
 from synergy_suite import tasks
 
 
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "slow: a test of minutes (JAX compilation); the README's test command "
+        "leaves it out, `pytest -n 2 -m slow tests` runs it")
+
+
 @pytest.fixture(scope="module", params=tasks.ALL)
 def task_env(request):
     """(name, env) for every registered task; reset freely, but do not mutate config."""

@@ -5,6 +5,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
@@ -69,6 +71,7 @@ def test_action_decoding_benchmark_prints_a_ratio_per_action_space():
         assert abs(float(row[3]) - 100 * float(row[1]) / float(row[2])) < 0.2
 
 
+@pytest.mark.slow  # minutes of JAX compilation: `pytest -m slow tests` runs it
 def test_cnf_benchmark_prints_both_objectives():
     result = subprocess.run(
         [sys.executable, os.path.join(ROOT, "benchmarks", "cnf_training.py"), "--steps=2,1",

@@ -43,6 +43,7 @@ def test_build_datasets_rejects_unknown_objects(tmp_path):
     assert "Traceback" not in result.stderr
 
 
+@pytest.mark.slow  # minutes of JAX compilation: `pytest -m slow tests` runs it
 def test_build_synergy_writes_tables_figures_and_a_bundle_and_resumes(data_dir, tmp_path):
     args = [f"--data={data_dir}", f"--workdir={tmp_path}", "--objects=apple", "--z_dims=4",
             "--iterations=52", "--batch_clouds=2", "--field_points=32", "--eval_clouds=1",
@@ -64,6 +65,7 @@ def test_build_synergy_writes_tables_figures_and_a_bundle_and_resumes(data_dir, 
     assert (tmp_path / "apple" / "z4" / "cnf.json").stat().st_mtime_ns == stamp  # not redone
 
 
+@pytest.mark.slow  # minutes of JAX compilation: `pytest -m slow tests` runs it
 def test_build_synergy_can_regress_the_finger_commands(data_dir, tmp_path):
     args = [f"--data={data_dir}", "--objects=apple", "--z_dims=4", "--iterations=52",
             "--batch_clouds=2", "--field_points=32", "--eval_clouds=1", "--eval_points=64",
