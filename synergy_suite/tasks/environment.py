@@ -1,6 +1,6 @@
 """A composer.Environment that skips composer's per-substep bookkeeping.
 
-Profiled on the relocate tasks (5 substeps per control step), composer spent
+Profiled on the relocate tasks (then 5 substeps per control step), composer spent
 about 12 us per substep in `physics.step()` (a context manager checking
 MuJoCo's warnings, hook dispatch) and about 23 us per control step in its
 observation updater (update schedules, buffer entries), together a quarter of

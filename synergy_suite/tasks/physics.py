@@ -4,8 +4,8 @@ A scene is a named, frozen `PhysicsOptions`. `dapg` is the scene DAPG's files
 define (five 2 ms steps per 10 ms control step, Newton with a 20-iteration
 noslip pass); it stays available so that benchmarks and the fidelity check can
 set the old scene beside the new one. `fast`, the default, is what the step
-profile and the fidelity check chose (results/throughput.md,
-results/physics_fidelity.md). The control step (10 ms), the horizon and the
+profile and the fidelity check chose (results/step_profile.md,
+results/physics_fidelity/). The control step (10 ms), the horizon and the
 reward are the same in every scene: only how the physics between two control
 steps is integrated changes.
 """
