@@ -1,16 +1,23 @@
-"""Train an NPG policy on a relocate task.
+"""Train a policy on a relocate task: `--recipe` chooses every setting but the task.
 
     python launch/train.py --task=relocate_flashlight
-    python launch/train.py --task=relocate_apple --preset=paper --num_actors=16
+    python launch/train.py --task=relocate_apple --action_space=joints --seed=1
+    python launch/train.py --task=relocate_apple --recipe=scratch    # the paper's NPG
+    python launch/train.py --task=relocate_apple --recipe=dapg       # demonstrations
     python launch/train.py --executor=ray --ray_address=auto --num_actors=64
 
-Re-running with the same --workdir resumes from its last checkpoint.
-Flags -> TrainConfig -> environment factory -> executor (actors) -> learner ->
-training loop (checkpoints, CSV, TensorBoard, learning-curve PNG).
+The default recipe, `residual`, runs three stages: teacher search (the scripted
+plan, chosen by trial on the run's own tuning episodes), NPG on a residual policy
+that starts as that plan, and a final evaluation at the paper's 1000 steps.
+Ctrl-C or SIGTERM stops it at once; the same command resumes from the last
+checkpoint (every --checkpoint_every iterations) in --workdir.
 """
 
 import dataclasses
 import os
+import shlex
+import signal
+import sys
 
 from absl import app, flags
 
@@ -20,9 +27,12 @@ from synergy_suite.tasks import physics, relocate
 from synergy_suite.agents import executors
 from synergy_suite.agents.npg import builder, config as config_lib, teacher, training
 
-_PRESET = flags.DEFINE_enum("preset", "default", list(config_lib.PRESETS),
-                            "default: sized for ~1 hour on 2 cores; paper: 5000 iterations "
-                            "x 200 episodes x horizon 1000. Explicit flags override it.")
+_RECIPE = flags.DEFINE_enum(
+    "recipe", config_lib.DEFAULT_RECIPE, list(config_lib.RECIPES),
+    "residual: a residual NPG policy on the plan a teacher search chooses, scored at 1000 "
+    "steps with re-grasps (the default); scratch: the paper's NPG from scratch, about an "
+    "hour on 2 cores; paper: the same at the paper's 5000 x 200 x 1000 budget; dapg: "
+    "behaviour cloning on scripted demonstrations, then NPG. Flags given override it.")
 _TASK = flags.DEFINE_string("task", "relocate_flashlight", f"One of {', '.join(tasks.ALL)}.")
 _ACTION_SPACE = flags.DEFINE_enum(
     "action_space", "synergy", ["synergy", "synergy_closure", "pca", "joints"],
@@ -31,105 +41,127 @@ _ACTION_SPACE = flags.DEFINE_enum(
 _SYNERGY_DIR = flags.DEFINE_string("synergy_dir", "", "Synergy bundles (a bundle or a folder "
                                    "of <object>_z4 bundles); default: the shipped ones.")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of everything in the run.")
-_ITERATIONS = flags.DEFINE_integer("iterations", None, "NPG iterations (preset).")
-_EPISODES = flags.DEFINE_integer("episodes_per_iteration", None, "Episodes per iteration.")
-_TIME_LIMIT = flags.DEFINE_integer("time_limit", None, "Control steps per episode.")
 _NUM_ACTORS = flags.DEFINE_integer("num_actors", 2, "Actor processes (or Ray actors).")
 _EXECUTOR = flags.DEFINE_enum("executor", "process", ["local", "process", "ray"],
                               "Where actors run.")
 _RAY_ADDRESS = flags.DEFINE_string("ray_address", "", "Ray cluster address ('' = local).")
 _WORKDIR = flags.DEFINE_string("workdir", None, "Checkpoints and logs "
                                "(default: runs/<task>_<action_space>_seed<seed>).")
-_EVAL_EVERY = flags.DEFINE_integer("eval_every", 25, "Evaluate every N iterations.")
 _EVAL_EPISODES = flags.DEFINE_integer("eval_episodes", 100, "Episodes per evaluation.")
 _CHECKPOINT_EVERY = flags.DEFINE_integer("checkpoint_every", 5, "Checkpoint every N.")
-_STEP_SIZE = flags.DEFINE_float("step_size", 0.05, "NPG normalized step size (delta).")
-_INIT_LOG_STD = flags.DEFINE_float("init_log_std", 0.0, "Initial policy log-std (mjrl: 0).")
-_MIN_LOG_STD = flags.DEFINE_float("min_log_std", -3.0, "Floor of the policy log-std (mjrl: "
-                                  "-3); at most --init_log_std.")
-_DEMOS = flags.DEFINE_integer("demo_episodes", 0, "0: from scratch (the paper). N > 0: N "
-                              "scripted demonstrations in the action space, for behaviour "
-                              "cloning and DAPG's augmented gradient (our extension).")
-_DAGGER_ROUNDS = flags.DEFINE_integer("dagger_rounds", 0, "DAgger rounds after the cloning "
-                                      "(needs --demo_episodes).")
-_DAGGER_EPISODES = flags.DEFINE_integer("dagger_episodes", 30, "Episodes per DAgger round.")
-_OBSERVE_TIME = flags.DEFINE_bool("observe_time", False, "Add the observation time_fraction "
-                                  "(off in the paper; clones of the timed scripted plan "
-                                  "need it).")
-_CLOCK_STEPS = flags.DEFINE_integer("clock_steps", 0, "With --observe_time: the steps "
-                                    "time_fraction counts over, 1 after them (0: the time "
-                                    "limit). 200 keeps a plan timed for DAPG's horizon "
-                                    "readable at --time_limit=1000.")
-_CONTACT_CONE = flags.DEFINE_enum("contact_cone", "pyramidal", list(relocate.CONTACT_CONES),
-                                  "MuJoCo's friction cone (DAPG's scene: pyramidal; the "
-                                  "scripted hand lifts the camera about twice as often with "
-                                  "elliptic).")
 _PHYSICS = flags.DEFINE_enum("physics", physics.DEFAULT_SCENE, list(physics.SCENES),
                              "The physics scene (tasks/physics.py): fast (2 physics steps "
                              "of 5 ms per control step) or dapg (DAPG's 5 of 2 ms).")
-_TEACHER = flags.DEFINE_enum("teacher", "default", list(teacher.TEACHERS), teacher.HELP)
 _POLICY_HIDDEN = flags.DEFINE_list("policy_hidden", ["64", "64"], "Widths of the policy's "
                                     "hidden layers (the paper: 64,64).")
-_BC_EPOCHS = flags.DEFINE_integer("bc_epochs", 5, "Epochs of each behaviour-cloning fit "
-                                  "(DAPG: 5).")
-_RESIDUAL = flags.DEFINE_bool("residual", False, "The policy's action is added to the "
-                              "--teacher's plan's (residual policy learning, our extension): "
-                              "it starts as the teacher. Without --demo_episodes; with "
-                              "--observe_time, as the plan is timed.")
+
+# Settings of the recipe (None: the recipe's value).
+_ITERATIONS = flags.DEFINE_integer("iterations", None, "NPG iterations.")
+_EPISODES = flags.DEFINE_integer("episodes_per_iteration", None, "Episodes per iteration.")
+_TIME_LIMIT = flags.DEFINE_integer("time_limit", None, "Control steps per episode.")
+_EVAL_EVERY = flags.DEFINE_integer("eval_every", None, "Evaluate every N iterations.")
+_FINAL_TIME_LIMIT = flags.DEFINE_integer(
+    "final_time_limit", None, "Steps per episode of the final evaluation (0: none).")
+_FINAL_RETRIES = flags.DEFINE_integer(
+    "final_retries", None, "Re-grasps the residual's plan may make at the final evaluation.")
+_FINAL_EPISODES = flags.DEFINE_integer("final_episodes", None, "Final evaluation episodes.")
+_STEP_SIZE = flags.DEFINE_float("step_size", None, "NPG normalized step size (delta).")
+_INIT_LOG_STD = flags.DEFINE_float("init_log_std", None, "Initial policy log-std.")
+_MIN_LOG_STD = flags.DEFINE_float("min_log_std", None, "Floor of the policy log-std; at "
+                                  "most --init_log_std.")
+_DEMOS = flags.DEFINE_integer("demo_episodes", None, "Scripted demonstrations for behaviour "
+                              "cloning and DAPG's augmented gradient (0: none).")
+_DAGGER_ROUNDS = flags.DEFINE_integer("dagger_rounds", None, "DAgger rounds after the "
+                                      "cloning (needs --demo_episodes).")
+_OBSERVE_TIME = flags.DEFINE_bool("observe_time", None, "Add the observation time_fraction "
+                                  "(off in the paper; a policy acting on a timed plan needs it).")
+_CLOCK_STEPS = flags.DEFINE_integer("clock_steps", None, "With --observe_time: the steps "
+                                    "time_fraction counts over, 1 after them (0: the time "
+                                    "limit).")
+_CONTACT_CONE = flags.DEFINE_enum("contact_cone", None, list(relocate.CONTACT_CONES),
+                                  "MuJoCo's friction cone (DAPG's scene: pyramidal).")
+_TEACHER = flags.DEFINE_enum("teacher", None, list(teacher.TEACHERS), teacher.HELP)
+_BC_EPOCHS = flags.DEFINE_integer("bc_epochs", None, "Epochs of each behaviour-cloning fit.")
+_RESIDUAL = flags.DEFINE_bool("residual", None, "The policy's action is added to the "
+                              "--teacher's plan's: it starts as the teacher.")
 
 
 def config_from_flags() -> config_lib.TrainConfig:
-    preset = config_lib.PRESETS[_PRESET.value]
-    pick = lambda flag, key: flag.value if flag.value is not None else preset[key]
-    return config_lib.TrainConfig(
-        task=_TASK.value, action_space=_ACTION_SPACE.value, synergy_dir=_SYNERGY_DIR.value,
-        seed=_SEED.value,
-        iterations=pick(_ITERATIONS, "iterations"),
-        episodes_per_iteration=pick(_EPISODES, "episodes_per_iteration"),
-        time_limit=pick(_TIME_LIMIT, "time_limit"), num_actors=_NUM_ACTORS.value,
+    return config_lib.recipe_config(
+        _RECIPE.value, task=_TASK.value, action_space=_ACTION_SPACE.value,
+        synergy_dir=_SYNERGY_DIR.value, seed=_SEED.value, num_actors=_NUM_ACTORS.value,
         executor=_EXECUTOR.value, ray_address=_RAY_ADDRESS.value,
-        eval_every=_EVAL_EVERY.value, eval_episodes=_EVAL_EPISODES.value,
-        checkpoint_every=_CHECKPOINT_EVERY.value, demo_episodes=_DEMOS.value,
-        dagger_rounds=_DAGGER_ROUNDS.value, dagger_episodes=_DAGGER_EPISODES.value,
+        eval_episodes=_EVAL_EPISODES.value, checkpoint_every=_CHECKPOINT_EVERY.value,
+        physics=_PHYSICS.value, iterations=_ITERATIONS.value,
+        episodes_per_iteration=_EPISODES.value, time_limit=_TIME_LIMIT.value,
+        eval_every=_EVAL_EVERY.value, final_time_limit=_FINAL_TIME_LIMIT.value,
+        final_retries=_FINAL_RETRIES.value, final_episodes=_FINAL_EPISODES.value,
+        demo_episodes=_DEMOS.value, dagger_rounds=_DAGGER_ROUNDS.value,
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
-        contact_cone=_CONTACT_CONE.value, physics=_PHYSICS.value,
-        teacher=_TEACHER.value, residual=_RESIDUAL.value,
-        npg=dataclasses.replace(config_lib.NPGConfig(), step_size=_STEP_SIZE.value,
-                                init_log_std=_INIT_LOG_STD.value,
-                                min_log_std=_MIN_LOG_STD.value, bc_epochs=_BC_EPOCHS.value,
-                                policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value)))
+        contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value, residual=_RESIDUAL.value,
+        npg=dict(step_size=_STEP_SIZE.value, init_log_std=_INIT_LOG_STD.value,
+                 min_log_std=_MIN_LOG_STD.value, bc_epochs=_BC_EPOCHS.value,
+                 policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value)))
+
+
+def _stop_on_sigterm(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM stops the run as Ctrl-C does
+
+
+def _resume_hint(workdir: str) -> str:
+    try:
+        done = training.load_checkpoint(os.path.join(workdir, training.CHECKPOINT_NAME))
+        kept = f"the checkpoint at iteration {done['iteration']} keeps the run"
+    except (OSError, training.CheckpointError):
+        kept = ("the teacher search is kept, no NPG iteration yet" if os.path.exists(
+            os.path.join(workdir, teacher.FILE_NAME)) else "nothing was kept yet")
+    command = " ".join(shlex.quote(a) for a in ["python", *sys.argv])
+    return f"stopped: {kept}. Resume with: {command}"
 
 
 def main(argv):
     del argv
+    signal.signal(signal.SIGTERM, _stop_on_sigterm)
     try:
         config = config_from_flags()
         # Validates names and loads the synergy bundle (before any teacher trials).
-        builder.make_env_factory(dataclasses.replace(config, residual=False))()
+        builder.make_env_factory(dataclasses.replace(config, residual=False, final_retries=0))()
     except (ValueError, TypeError) as e:
         raise app.UsageError(str(e)) from e
     workdir = _WORKDIR.value or os.path.join(
         "runs", f"{config.task}_{config.action_space}_seed{config.seed}")
-    try:  # a residual run's teacher chooses its plan here, kept in the workdir
-        env_factory = builder.make_env_factory(config, workdir, progress=True)
-    except teacher.TeacherError as e:
-        raise app.UsageError(str(e)) from e
-    executor = executors.make(config.executor, env_factory, config.num_actors,
-                              config.ray_address)
+    print(f"{config.task}, {config.action_space} space, recipe {_RECIPE.value}, seed "
+          f"{config.seed}: workdir {workdir}", file=sys.stderr)
+    executor = None
     try:
-        loop = training.TrainingLoop(config, workdir, env_factory, executor)
-    except training.CheckpointError as e:
-        executor.close()
-        raise app.UsageError(str(e)) from e
-    try:
-        history = loop.run()
-    finally:
-        loop.close()
+        try:  # stage 1: a residual run's teacher chooses its plan, kept in the workdir
+            env_factory = builder.make_env_factory(config, workdir, progress=True)
+        except teacher.TeacherError as e:
+            raise app.UsageError(str(e)) from e
+        executor = executors.make(config.executor, env_factory, config.num_actors,
+                                  config.ray_address)
+        try:
+            loop = training.TrainingLoop(config, workdir, env_factory, executor)
+        except training.CheckpointError as e:
+            executor.close()
+            raise app.UsageError(str(e)) from e
+        history = loop.run()  # stage 2: NPG
+        final = loop.final_evaluation()  # stage 3
+    except KeyboardInterrupt:
+        if executor is not None:
+            executor.close(terminate=True)
+        print(_resume_hint(workdir), file=sys.stderr)
+        sys.exit(130)
+    loop.close()
     last = history[-1]
-    print(f"{config.task}: iteration {last['iteration']}, {int(last['env_steps'])} steps, "
-          f"eval success {100 * last['eval_success_rate']:.1f} %, "
-          f"eval return {last['eval_return']:.2f}")
-    print(f"workdir: {workdir} (checkpoint.pkl, progress.csv, tensorboard/, "
+    print(f"{config.task}: iteration {last['iteration']}, {int(last['env_steps']):,} NPG "
+          f"env steps, evaluation success {100 * last['eval_success_rate']:.1f} % at "
+          f"{config.time_limit} steps")
+    if final is not None:
+        print(f"final evaluation: {100 * final['success_rate']:.1f} % success, return "
+              f"{final['mean_return']:.1f}, {final['episodes']} episodes of "
+              f"{final['time_limit']} steps (re-grasps {final['retries']})")
+    print(f"workdir: {workdir} (checkpoint.pkl, progress.csv, final.json, tensorboard/, "
           f"learning_curve.png)")
 
 

@@ -1,7 +1,9 @@
 """absl's app.run for the command-line front-ends, with errors a person can read.
 
 A bad flag value or a usage error prints one line, `PROGRAM: error: PROBLEM (see
---help)`, on stderr and exits with status 2: no traceback, no page of help.
+--help)`, on stderr and exits with status 2: no traceback, no page of help. Ctrl-C
+(or a KeyboardInterrupt a script raises on SIGTERM) that the script does not handle
+itself prints `PROGRAM: interrupted` and exits with status 130.
 """
 
 import os
@@ -10,10 +12,13 @@ import sys
 from absl import app, flags
 
 
+def _program() -> str:
+    return os.path.basename(sys.argv[0]) if sys.argv else "synergy_suite"
+
+
 def _fail(message: str):
-    program = os.path.basename(sys.argv[0]) if sys.argv else "synergy_suite"
     first = " ".join(str(message).split())  # one line, whatever the message held
-    print(f"{program}: error: {first} (see --help)", file=sys.stderr)
+    print(f"{_program()}: error: {first} (see --help)", file=sys.stderr)
     sys.exit(2)
 
 
@@ -31,5 +36,8 @@ def run(main):
             return main(argv)
         except app.UsageError as e:
             _fail(e)
+        except KeyboardInterrupt:
+            print(f"{_program()}: interrupted", file=sys.stderr)
+            sys.exit(130)
 
     app.run(guarded, flags_parser=_parse_flags)

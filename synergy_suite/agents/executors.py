@@ -10,6 +10,7 @@ says so.
 import abc
 import concurrent.futures
 import multiprocessing
+import signal
 from typing import Any, Callable, Dict, List, Sequence
 
 from absl import logging
@@ -31,8 +32,8 @@ class Executor(abc.ABC):
                 deterministic: bool = False) -> List[core.Episode]:
         """One episode per seed, returned in the order of `seeds`."""
 
-    def close(self):
-        pass
+    def close(self, terminate: bool = False):
+        """Releases the actors; `terminate`: without waiting for running episodes."""
 
     def __enter__(self):
         return self
@@ -58,6 +59,9 @@ _WORKER_ENV = None
 
 def _init_worker(env_factory):
     global _WORKER_ENV  # one environment per worker process, built once
+    # Ctrl-C reaches the whole process group: the main process alone handles it (and
+    # stops the workers), so a worker prints no KeyboardInterrupt traceback of its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _WORKER_ENV = env_factory()
 
 
@@ -103,7 +107,15 @@ class ProcessExecutor(Executor):
         raise RuntimeError(f"actor processes kept dying ({MAX_RESTARTS} restarts); "
                            "see the log above")
 
-    def close(self):
+    def close(self, terminate: bool = False):
+        if terminate:  # an interrupted run: stop the workers mid-episode
+            processes = list((getattr(self._pool, "_processes", None) or {}).values())
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            for process in processes:
+                process.terminate()
+            for process in processes:
+                process.join(timeout=10)
+            return
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -159,7 +171,7 @@ class RayExecutor(Executor):
             pending = [pending[i] if i in failed else [] for i in range(len(pending))]
         raise RuntimeError(f"Ray actors kept dying ({MAX_RESTARTS} restarts)")
 
-    def close(self):
+    def close(self, terminate: bool = False):
         for actor in self._actors:
             self._ray.kill(actor)
 

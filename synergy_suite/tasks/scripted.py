@@ -8,6 +8,7 @@ forearm's weight, so lifting takes its largest command.
 """
 
 import dataclasses
+import logging
 from typing import Dict, Optional
 
 import mujoco
@@ -62,6 +63,12 @@ def _posed_copy(physics, hand, joints: Dict[str, float]):
     return physics
 
 
+def _unreachable_warning(record) -> bool:
+    """False for dm_control's IK warning that a target was not reached exactly: plans
+    aim at targets beyond the arm's reach on purpose and clip, so it is expected."""
+    return not record.getMessage().startswith("Failed to converge after")
+
+
 def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
               fixed: Optional[Dict[str, float]] = None,
               target_quat: Optional[np.ndarray] = None) -> np.ndarray:
@@ -75,10 +82,15 @@ def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
     inplace = bool(fixed)  # the IK may then work on this copy instead of its own
     if fixed:
         physics = _posed_copy(physics, hand, fixed)
-    result = inverse_kinematics.qpos_from_site_pose(
-        physics, hand.palm_site.full_identifier, target_pos=target, target_quat=target_quat,
-        joint_names=[f"{hand.mjcf_model.model}/{j}" for j in joints],
-        tol=1e-4, max_steps=200, inplace=inplace)
+    absl_logger = logging.getLogger("absl")
+    absl_logger.addFilter(_unreachable_warning)
+    try:
+        result = inverse_kinematics.qpos_from_site_pose(
+            physics, hand.palm_site.full_identifier, target_pos=target,
+            target_quat=target_quat, joint_names=[f"{hand.mjcf_model.model}/{j}" for j in joints],
+            tol=1e-4, max_steps=200, inplace=inplace)
+    finally:
+        absl_logger.removeFilter(_unreachable_warning)
     arm = physics.bind(hand.arm_joints)
     return np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
 

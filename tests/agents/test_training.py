@@ -1,6 +1,7 @@
 """Training runs for real: on the point-mass task (seconds) and one relocate task."""
 
 import dataclasses
+import json
 import os
 import subprocess
 import sys
@@ -183,23 +184,37 @@ def test_logs_and_plot_are_written(tmp_path):
 
 
 def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
+    """The default recipe end to end on a tiny budget: teacher search, residual NPG,
+    final evaluation; then a resume, a refused foreign run and a bad setting. In joint
+    space, whose teacher search has no grasp-synergy grid: seconds, not minutes."""
     workdir = tmp_path / "run"
     base = [sys.executable, os.path.join(ROOT, "launch", "train.py"), "--task=relocate_apple",
+            "--action_space=joints",
             "--episodes_per_iteration=4", "--time_limit=15", "--eval_every=2",
             "--eval_episodes=2", "--checkpoint_every=1", "--num_actors=2",
-            "--observe_time", f"--workdir={workdir}"]  # eval must rebuild that observation
+            "--final_time_limit=40", "--final_episodes=3", f"--workdir={workdir}"]
     first = subprocess.run(base + ["--iterations=2"], capture_output=True, text=True,
                            timeout=600, cwd=ROOT)
     assert first.returncode == 0, first.stderr
-    assert "iteration 2, 120 steps" in first.stdout
+    assert "iteration 2, 120 NPG env steps" in first.stdout
+    assert "teacher trials" in first.stderr and "final evaluation at 40 steps" in first.stderr
+    with open(workdir / "teacher.json") as f:
+        assert json.load(f)["env_steps"] > 0  # the teacher search ran
+    with open(workdir / training.FINAL_NAME) as f:
+        final = json.load(f)
+    assert (final["iteration"], final["episodes"], final["time_limit"], final["retries"]) == (
+        2, 3, 40, 6)
+    assert f"final evaluation: {100 * final['success_rate']:.1f} % success" in first.stdout
     second = subprocess.run(base + ["--iterations=3"], capture_output=True, text=True,
                             timeout=600, cwd=ROOT)
     assert second.returncode == 0, second.stderr
-    assert "resumed" in second.stderr and "iteration 3, 180 steps" in second.stdout
+    assert "resumed" in second.stderr and "iteration 3, 180 NPG env steps" in second.stdout
+    with open(workdir / training.FINAL_NAME) as f:
+        assert json.load(f)["iteration"] == 3  # the new policy scored again
     other_seed = subprocess.run(base + ["--iterations=3", "--seed=1"], capture_output=True,
                                 text=True, timeout=600, cwd=ROOT)
     assert other_seed.returncode != 0 and "belongs to a different run" in other_seed.stderr
-    below_floor = subprocess.run(base + ["--iterations=4", "--init_log_std=-3.5"],
+    below_floor = subprocess.run(base + ["--iterations=4", "--init_log_std=-4.5"],
                                  capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert below_floor.returncode != 0 and "min_log_std" in below_floor.stderr
 

@@ -109,6 +109,14 @@ class TrainConfig:
     # the policy starts at zero (its last layer zeroed): it starts as the teacher, and
     # NPG improves the teacher, not its clone. Without demonstrations.
     residual: bool = False
+    # The last stage: the final policy scored at this horizon (0: no such stage), with
+    # the residual's plan re-grasping up to final_retries times (RelocatePlan.retries),
+    # on final_episodes seeded episodes of their own. Why: the paper scores at 1000
+    # steps, and a plan that may try again after a grasp that does not lift needs that
+    # time; training stays at time_limit, where NPG's samples are cheap.
+    final_time_limit: int = 0
+    final_retries: int = 0
+    final_episodes: int = 100
     npg: NPGConfig = NPGConfig()
 
     def __post_init__(self):
@@ -136,6 +144,13 @@ class TrainConfig:
                 "(they would teach it the residual zero) and a teacher that follows one "
                 f"plan through an episode (not lookahead); got demo_episodes="
                 f"{self.demo_episodes}, teacher={self.teacher!r}")
+        if self.final_time_limit < 0 or self.final_retries < 0 or self.final_episodes < 1:
+            raise ValueError("final_time_limit and final_retries must be >= 0 and "
+                             f"final_episodes >= 1, got {self.final_time_limit}, "
+                             f"{self.final_retries}, {self.final_episodes}")
+        if self.final_retries and not (self.residual and self.final_time_limit):
+            raise ValueError("final_retries re-grasps the residual's plan at the final "
+                             "evaluation: it needs residual=True and final_time_limit > 0")
         if self.executor not in ("local", "process", "ray"):
             raise ValueError(f"executor must be local, process or ray, got {self.executor!r}")
 
@@ -143,13 +158,42 @@ class TrainConfig:
         """Fields that must match to continue a run (iterations may grow)."""
         mine, theirs = dataclasses.asdict(self), dataclasses.asdict(other)
         ignored = {"iterations", "num_actors", "executor", "ray_address", "eval_every",
-                   "eval_episodes", "checkpoint_every"}
+                   "eval_episodes", "checkpoint_every", "final_time_limit", "final_retries",
+                   "final_episodes"}
         return {k: (mine[k], theirs[k]) for k in mine
                 if k not in ignored and mine[k] != theirs[k]}
 
 
-# The paper's budget (section 2.4.2) and one sized for a 2-core machine in an hour.
-PRESETS = {
+# Recipes: every setting of a run but its task, action space and seed. Flags override
+# fields; `npg` holds NPGConfig fields. No recipe names an object: each chooses what
+# differs between objects by trial (the teacher's plan, on its own seeds).
+RECIPES = {
+    # The default: a residual policy (it starts as its teacher and NPG corrects it) on
+    # the plan the `turned` teacher chooses by trial, in elliptic friction cones,
+    # trained at DAPG's 200 steps and scored at the paper's 1000 with 6 re-grasps.
+    "residual": dict(teacher="turned", residual=True, observe_time=True,
+                     contact_cone="elliptic", iterations=50, episodes_per_iteration=40,
+                     time_limit=200, eval_every=25, final_time_limit=1000,
+                     final_retries=6, npg=dict(init_log_std=-3.5, min_log_std=-4.0)),
+    # The paper's method, NPG from scratch, sized for about an hour on 2 cores.
+    "scratch": dict(iterations=1000, episodes_per_iteration=80, time_limit=200),
+    # The same at the paper's budget (section 2.4.2): 5000 x 200 episodes x 1000 steps.
     "paper": dict(iterations=5000, episodes_per_iteration=200, time_limit=1000),
-    "default": dict(iterations=1000, episodes_per_iteration=80, time_limit=200),
+    # DAPG: behaviour cloning on scripted demonstrations, then NPG with their
+    # augmented gradient.
+    "dapg": dict(demo_episodes=100, iterations=1000, episodes_per_iteration=80,
+                 time_limit=200, npg=dict(init_log_std=-1.0)),
 }
+DEFAULT_RECIPE = "residual"
+
+
+def recipe_config(name: str, **overrides) -> TrainConfig:
+    """The TrainConfig of recipe `name`, with `overrides` (TrainConfig fields; `npg`: a
+    dict of NPGConfig fields) replacing its values; None values are ignored."""
+    if name not in RECIPES:
+        raise ValueError(f"unknown recipe {name!r}; known: {', '.join(RECIPES)}")
+    fields = dict(RECIPES[name])
+    npg = dict(fields.pop("npg", {}))
+    npg.update({k: v for k, v in overrides.pop("npg", {}).items() if v is not None})
+    fields.update({k: v for k, v in overrides.items() if v is not None})
+    return TrainConfig(npg=NPGConfig(**npg), **fields)

@@ -12,6 +12,7 @@ import io
 import json
 import os
 import pickle
+import sys
 import time
 from typing import Any, Callable, Dict, List, Optional
 
@@ -27,7 +28,10 @@ from synergy_suite.agents.npg.config import NPGConfig, TrainConfig
 CHECKPOINT_VERSION = 1
 CHECKPOINT_NAME = "checkpoint.pkl"
 START_NAME = "start.json"  # a residual run's policy before NPG (its teacher), scored
+FINAL_NAME = "final.json"  # the final evaluation (TrainConfig.final_time_limit)
 _EVAL_SALT = 7_919  # separates evaluation seeds from training seeds
+_FINAL_SALT = 104_729  # the final evaluation's episodes: neither training's nor the teacher's
+_FINAL_CHUNK = 10  # episodes between two updates of the final evaluation's progress bar
 
 
 class CheckpointError(RuntimeError):
@@ -69,6 +73,18 @@ def load_checkpoint(path: str) -> Dict[str, Any]:
     return state
 
 
+def final_env_factory(env_factory, config: TrainConfig):
+    """The run's environment recipe at the final evaluation's horizon. The clock stays
+    training's, so a policy that observes time reads it as it learned it; a residual's
+    plan may re-grasp `final_retries` times."""
+    factory = dataclasses.replace(env_factory, time_limit=config.final_time_limit,
+                                  clock_steps=env_factory.clock_steps or config.time_limit)
+    if factory.base_plan is not None and config.final_retries:
+        factory = dataclasses.replace(factory, base_plan=dataclasses.replace(
+            factory.base_plan, retries=config.final_retries))
+    return factory
+
+
 def evaluate_snapshot(executor, snapshot, config: TrainConfig, iteration: int):
     """Deterministic (mean) policy on `eval_episodes` seeded episodes."""
     seeds = acting.episode_seeds(config.seed + _EVAL_SALT, iteration, config.eval_episodes)
@@ -107,8 +123,8 @@ class TrainingLoop:
         policy will be (iteration 0's seeds), so the NPG phase's share is visible."""
         rate, mean_return = evaluate_snapshot(
             self._executor, self._learner.get_variables(["policy"])[0], self._config, 0)
-        logging.info("the residual policy starts from its teacher: %.0f %% success on %d "
-                     "evaluation episodes", 100 * rate, self._config.eval_episodes)
+        self._say(f"the residual policy starts as its teacher: {100 * rate:.0f} % success "
+                  f"on {self._config.eval_episodes} evaluation episodes")
         atomic_write(os.path.join(self._workdir, START_NAME), json.dumps(
             dict(start_eval_success_rate=rate, start_eval_return=mean_return),
             indent=1).encode())
@@ -197,8 +213,16 @@ class TrainingLoop:
             raise CheckpointError(f"{self._checkpoint_path}: {e}") from e
         self._iteration, self._history = int(state["iteration"]), list(state["history"])
         self._write_csv()  # drop rows logged after the checkpoint: they are redone
-        logging.info("resumed %s at iteration %d", self._workdir, self._iteration)
+        self._say(f"resumed {self._workdir} at iteration {self._iteration} of "
+                  f"{self._config.iterations}")
         return True
+
+    def _say(self, message: str):
+        """A line for the log and, with progress on, the terminal (above any bar)."""
+        if self._progress:
+            tqdm.write(message, file=sys.stderr)
+        else:
+            logging.info("%s", message)
 
     def checkpoint(self):
         save_checkpoint(self._checkpoint_path, {
@@ -212,8 +236,9 @@ class TrainingLoop:
         without a final checkpoint, as a crash would)."""
         config = self._config
         writer = self._tensorboard()
-        bar = tqdm(total=config.iterations, initial=self._iteration, desc=config.task,
-                   unit="it", disable=not self._progress, dynamic_ncols=True)
+        bar = tqdm(total=config.iterations, initial=self._iteration,
+                   desc=f"NPG {config.task}", unit="it", disable=not self._progress,
+                   dynamic_ncols=True)
         steps = self._history[-1]["env_steps"] if self._history else 0
         done = 0
         try:
@@ -227,9 +252,15 @@ class TrainingLoop:
                         if key != "iteration" and np.isfinite(value):
                             writer.add_scalar(key, value, global_step=int(steps))
                 bar.update(1)
-                bar.set_postfix(ret=f"{row['mean_return']:.1f}",
-                                success=f"{100 * row['success_rate']:.0f}%",
-                                sps=f"{row['steps_per_second']:.0f}")
+                bar.set_postfix(dict(env_steps=f"{int(steps):,}",
+                                     success=f"{100 * row['success_rate']:.0f}%",
+                                     ret=f"{row['mean_return']:.1f}",
+                                     sps=f"{row['steps_per_second']:.0f}"))
+                if np.isfinite(row["eval_success_rate"]):
+                    self._say(f"iteration {self._iteration}/{config.iterations}, "
+                              f"{int(steps):,} env steps: evaluation "
+                              f"{100 * row['eval_success_rate']:.0f} % success, return "
+                              f"{row['eval_return']:.1f} ({config.eval_episodes} episodes)")
                 done += 1
                 if stop_after is not None and done >= stop_after:
                     return self._history
@@ -270,6 +301,48 @@ class TrainingLoop:
                 self._executor, self._learner.get_variables(["policy"])[0], config,
                 self._iteration)
         return row
+
+    def final_evaluation(self) -> Optional[Dict[str, float]]:
+        """The last stage: the final policy on `final_episodes` episodes at the final
+        horizon (None where the config asks for none). Kept in final.json, so a resumed
+        run does not repeat it; a larger `iterations` later scores the new policy."""
+        config = self._config
+        if not config.final_time_limit:
+            return None
+        path = os.path.join(self._workdir, FINAL_NAME)
+        if os.path.exists(path):
+            with open(path) as f:
+                saved = json.load(f)
+            if saved.get("iteration") == self._iteration:
+                return saved
+        factory = final_env_factory(self._env_factory, config)
+        seeds = acting.episode_seeds(config.seed + _FINAL_SALT, 0, config.final_episodes)
+        snapshot = self._learner.get_variables(["policy"])[0]
+        start = time.perf_counter()
+        episodes = []
+        executor = executors_lib.make(config.executor, factory, config.num_actors,
+                                      config.ray_address)
+        try:
+            with tqdm(total=len(seeds), desc=f"final evaluation at {config.final_time_limit}"
+                      " steps", unit="episode", disable=not self._progress,
+                      dynamic_ncols=True) as bar:
+                for i in range(0, len(seeds), _FINAL_CHUNK):
+                    chunk = seeds[i:i + _FINAL_CHUNK]
+                    episodes += executor.collect(snapshot, chunk, deterministic=True)
+                    bar.update(len(chunk))
+                    bar.set_postfix(success=f"{100 * np.mean([e.success for e in episodes]):.0f}%")
+        except BaseException:  # interrupted: stop its actors at once
+            executor.close(terminate=True)
+            raise
+        executor.close()
+        result = dict(iteration=self._iteration, time_limit=config.final_time_limit,
+                      retries=config.final_retries, episodes=len(episodes),
+                      success_rate=float(np.mean([e.success for e in episodes])),
+                      mean_return=float(np.mean([e.episode_return for e in episodes])),
+                      env_steps=int(sum(e.length for e in episodes)),
+                      wall_seconds=time.perf_counter() - start)
+        atomic_write(path, json.dumps(result, indent=1).encode())
+        return result
 
     # ---- logs ------------------------------------------------------------------------
     def _tensorboard(self):
@@ -322,8 +395,9 @@ class TrainingLoop:
                                                                  "learning_curve.png"),
                             title=f"NPG on {self._config.task} ({self._config.action_space})")
 
-    def close(self):
-        self._executor.close()
+    def close(self, terminate: bool = False):
+        """Stops the actors; `terminate`: at once, mid-episode (an interrupted run)."""
+        self._executor.close(terminate=terminate)
 
 
 def plot_history(history, path: str, title: str = "") -> str:

@@ -1,0 +1,69 @@
+"""Ctrl-C and SIGTERM stop launch/train.py cleanly: one line says how to resume, no
+traceback, no actor process left, and the same command resumes from the checkpoint."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _command(workdir, iterations=500):
+    return [sys.executable, os.path.join(ROOT, "launch", "train.py"), "--recipe=scratch",
+            "--task=relocate_apple", "--action_space=joints", f"--iterations={iterations}",
+            "--episodes_per_iteration=4", "--time_limit=20", "--eval_every=1000",
+            "--checkpoint_every=1", "--num_actors=2", f"--workdir={workdir}"]
+
+
+def _group_alive(pgid) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _interrupt(workdir, signum):
+    process = subprocess.Popen(
+        _command(workdir), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, start_new_session=True,  # its own group, as a terminal's job is
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    progress = os.path.join(workdir, "progress.csv")
+    deadline = time.time() + 300
+    while time.time() < deadline and process.poll() is None:
+        if os.path.exists(progress) and sum(1 for _ in open(progress)) >= 3:
+            break  # NPG runs: its actor processes are up
+        time.sleep(0.2)
+    assert process.poll() is None, process.communicate()[1]
+    if signum == signal.SIGINT:
+        os.killpg(process.pid, signum)  # Ctrl-C reaches the whole process group
+    else:
+        process.send_signal(signum)  # SIGTERM reaches the main process only
+    _, stderr = process.communicate(timeout=120)
+    deadline = time.time() + 30
+    while _group_alive(process.pid) and time.time() < deadline:
+        time.sleep(0.2)
+    return process.returncode, stderr, _group_alive(process.pid)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl_c", "sigterm"])
+def test_a_signal_stops_training_cleanly_and_the_command_resumes(tmp_path, signum):
+    workdir = str(tmp_path / "run")
+    returncode, stderr, left = _interrupt(workdir, signum)
+    assert returncode == 130, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    last = stderr.replace("\r", "\n").strip().splitlines()[-1]
+    assert last.startswith("stopped: the checkpoint at iteration ") and "Resume with: " in last
+    assert not left, "a process of the run outlived it"
+    if signum == signal.SIGTERM:
+        return  # the resume is the same after either signal: checked once
+    done = int(last.split("iteration ")[1].split()[0])
+    resumed = subprocess.run(_command(workdir, iterations=done + 1), cwd=ROOT,
+                             capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"resumed {workdir} at iteration {done}" in resumed.stderr
+    assert f"iteration {done + 1}," in resumed.stdout
