@@ -27,7 +27,8 @@ from tqdm import tqdm
 
 import recorded_states as rs
 from synergy_suite import cli, evaluation, fileio, tasks
-from synergy_suite.tasks import objects, physics, relocate, scripted_policy
+from synergy_suite.experts import plans
+from synergy_suite.tasks import objects, physics, relocate
 
 _OBJECTS = flags.DEFINE_list("objects", list(objects.NAMES), "Objects to check.")
 _EPISODES = flags.DEFINE_integer("episodes", 200, "Episodes per object, cone and scene.")
@@ -78,7 +79,7 @@ def run_cell(out, name, cone, scene, options, episodes, seed):
         if cached.get("format") == _FORMAT:
             return cached
     env = tasks.load(f"relocate_{name}", seed=seed, physics=options, contact_cone=cone)
-    policy = scripted_policy.ScriptedRelocatePolicy(env, rs.TEACHER_PLAN)
+    policy = plans.ScriptedRelocatePolicy(env, rs.TEACHER_PLAN)
     result = evaluation.evaluate(env, policy, episodes, progress=False)
     cell = {"format": _FORMAT, "successes": result.successes.tolist(),
             "returns": result.returns.tolist(), "outcomes": result.outcome_counts()}

@@ -17,12 +17,12 @@ import mujoco
 import numpy as np
 
 from synergy_suite import tasks
-from synergy_suite.tasks import scripted_policy
+from synergy_suite.experts import plans
 
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 # The scripted grasp-and-carry of every benchmark and of the fidelity check: the
 # default plan with its arm's gravity fed forward (no per-object setting).
-TEACHER_PLAN = scripted_policy.RelocatePlan(gravity_compensation=True)
+TEACHER_PLAN = plans.RelocatePlan(gravity_compensation=True)
 
 
 @dataclasses.dataclass
@@ -47,7 +47,7 @@ def record(env, episodes: int, policy: str = "scripted", seed: int = 0) -> Recor
     states, controls, contacts, env_seconds = [], [], [], 0.0
     for _ in range(episodes):
         timestep = env.reset()
-        act = (scripted_policy.ScriptedRelocatePolicy(env, TEACHER_PLAN)
+        act = (plans.ScriptedRelocatePolicy(env, TEACHER_PLAN)
                if policy == "scripted" else
                lambda _: rng.uniform(spec.minimum, spec.maximum, spec.shape))
         while not timestep.last():
@@ -98,19 +98,8 @@ def substeps_of(env) -> int:
 
 
 def machine() -> str:
-    import os
-    import platform
-    from importlib.metadata import version
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(l.split(":", 1)[1].strip() for l in f if l.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    return (f"{os.cpu_count()} cores, {cpu}; Python {platform.python_version()}, "
-            f"MuJoCo {mujoco.__version__}, dm_control {version('dm-control')}, "
-            f"JAX {version('jax')}")
+    from synergy_suite import versions
+    return versions.describe()
 
 
 def write_report(path: str, title: str, script: str, flags_used: str, lines,

@@ -17,7 +17,7 @@
 Policies: `random` (uniform actions), `zero` (the all-zeros action, which
 commands every actuator's mid-range), `home` (holds the start pose; joints
 only), `scripted` (hover, descend, close, carry: what the action space allows
-before any learning, from privileged state; `tasks/scripted_policy.py`); or a
+before any learning, from privileged state; `tasks/plans.py`); or a
 trained NPG checkpoint (its deterministic mean policy, on its own task, or with
 --sample_log_std its samples at that log-std: what exploration noise costs it); or the
 scripted plan a run's teacher chose (`--teacher_of`: its teacher.json, on the
@@ -86,7 +86,7 @@ _SCRIPTED_PLAN = flags.DEFINE_enum(
     "as the grasp data did (RelocatePlan.grasp_aligned).")
 _PLAN_OVERRIDE = flags.DEFINE_multi_string(
     "plan_override", [], "FIELD=VALUE (a Python literal) replacing a field of the scripted "
-    "plan (tasks/scripted_policy.RelocatePlan) of --policy=scripted, of every "
+    "plan (tasks/plans.RelocatePlan) of --policy=scripted, of every "
     "--teacher_of run and of the plan every residual --checkpoint acts on, e.g. "
     "--plan_override=hover=0.05 --plan_override=retries=6 "
     "--plan_override='grasp_synergy=(-1, 1, -1, 1)'. Repeatable.")
@@ -97,34 +97,34 @@ _POSE_PLOT = flags.DEFINE_string("pose_plot", None, "Also plot every line's succ
 
 def _plan_overrides():
     """--plan_override as {field: value}; a bad one is a usage error."""
-    from synergy_suite.tasks import experts
+    from synergy_suite.experts import plan_overrides
     try:
-        return experts.parse_plan_overrides(_PLAN_OVERRIDE.value)
+        return plan_overrides.parse_plan_overrides(_PLAN_OVERRIDE.value)
     except ValueError as e:
         raise app.UsageError(str(e)) from e
 
 
 def _plan_label(overrides) -> str:
-    from synergy_suite.tasks import experts
-    return f"  plan {experts.describe_overrides(overrides)}" if overrides else ""
+    from synergy_suite.experts import plan_overrides
+    return f"  plan {plan_overrides.describe_overrides(overrides)}" if overrides else ""
 
 
 def _overridden(plan, overrides):
     """`plan` with `overrides`; a plan they break is a usage error."""
-    from synergy_suite.tasks import experts
+    from synergy_suite.experts import plan_overrides
     try:
-        return experts.override_plan(plan, overrides)
+        return plan_overrides.override_plan(plan, overrides)
     except ValueError as e:
         raise app.UsageError(f"the scripted plan with --plan_override: {e}") from e
 
 
-def _expert(env, plan, overrides, simulator=None):
+def _expert(env, plan, overrides):
     """The scripted expert of `plan` with `overrides`; a plan they break, or one that
     does not fit the action space, is a usage error."""
-    from synergy_suite.tasks import experts
+    from synergy_suite.experts import plans
     plan = _overridden(plan, overrides)
     try:
-        return experts.make_expert(env, plan, simulator)
+        return plans.ScriptedRelocatePolicy(env, plan)
     except ValueError as e:
         raise app.UsageError(f"the scripted plan with --plan_override: {e}") from e
 
@@ -136,10 +136,10 @@ def _policy(name, env, seed):
     if name == "zero":
         return evaluation.constant_policy(spec.generate_value())
     if name == "scripted":
-        from synergy_suite.tasks import scripted_policy
-        plan = scripted_policy.RelocatePlan()
+        from synergy_suite.experts import plans
+        plan = plans.RelocatePlan()
         if _SCRIPTED_PLAN.value == "grasp_aligned":
-            plan = scripted_policy.RelocatePlan.grasp_aligned(env.task.prop.mjcf_model.model)
+            plan = plans.RelocatePlan.grasp_aligned(env.task.prop.mjcf_model.model)
         return _expert(env, plan, _plan_overrides())
     if env.task.action_space.name != "joints":
         raise app.UsageError("--policy=home needs --action_space=joints")
@@ -180,7 +180,7 @@ def _checkpoint_policy(state, sample_log_std=None, seed=0):
 
 def _teacher_policy(workdir, config, env_factory, env):
     """The scripted expert of the plan a run's teacher chose, read from its workdir."""
-    from synergy_suite.agents.npg import teacher
+    from synergy_suite.experts import search as teacher
 
     if config.teacher != "default" and not os.path.exists(
             os.path.join(workdir, teacher.FILE_NAME)):
@@ -190,14 +190,13 @@ def _teacher_policy(workdir, config, env_factory, env):
         plan = teacher.make_plan(workdir, env, config.teacher, config.seed, progress=False)
     except teacher.TeacherError as e:
         raise app.UsageError(str(e)) from e
-    simulator = env_factory() if config.teacher == "lookahead" else None
-    return _expert(env, plan, _plan_overrides(), simulator)
+    return _expert(env, plan, _plan_overrides())
 
 
 def _run_env_factory(run, config, workdir):
     """The environment recipe of a run; a residual one acts on the plan its teacher
     chose (never chosen again here: a missing or broken teacher.json is an error)."""
-    from synergy_suite.agents.npg import teacher
+    from synergy_suite.experts import search as teacher
     if config.residual and config.teacher != "default" and not os.path.exists(
             os.path.join(workdir, teacher.FILE_NAME)):
         raise app.UsageError(f"{run} is a residual run, but {workdir} holds no "

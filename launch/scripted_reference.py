@@ -14,7 +14,8 @@ from absl import app, flags
 from tqdm import tqdm
 
 from synergy_suite import cli, evaluation, fileio, tasks
-from synergy_suite.tasks import action_spaces, objects, scripted_policy
+from synergy_suite.experts import plans
+from synergy_suite.tasks import action_spaces, objects
 
 _OUT = flags.DEFINE_string("out", "results/scripted_reference", "Output folder.")
 _OBJECTS = flags.DEFINE_list("objects", list(objects.NAMES), "Objects.")
@@ -72,7 +73,7 @@ def main(argv):
                             unit="run"):
         env = tasks.load(f"relocate_{name}", seed=_SEED.value, action_space=space)
         results[name, space] = evaluation.evaluate(
-            env, scripted_policy.ScriptedRelocatePolicy(env), _EPISODES.value, progress=False)
+            env, plans.ScriptedRelocatePolicy(env), _EPISODES.value, progress=False)
         print(f"{name:<11} {space:<16} {results[name, space].summary()}", flush=True)
     os.makedirs(_OUT.value, exist_ok=True)
     fileio.atomic_write(os.path.join(_OUT.value, "table.md"),

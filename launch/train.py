@@ -25,7 +25,8 @@ import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import cli, tasks
 from synergy_suite.tasks import physics, relocate
 from synergy_suite.agents import executors
-from synergy_suite.agents.npg import builder, config as config_lib, teacher, training
+from synergy_suite.agents.npg import builder, config as config_lib, training
+from synergy_suite.experts import search as teacher
 
 _RECIPE = flags.DEFINE_enum(
     "recipe", config_lib.DEFAULT_RECIPE, list(config_lib.RECIPES),
@@ -71,8 +72,6 @@ _MIN_LOG_STD = flags.DEFINE_float("min_log_std", None, "Floor of the policy log-
                                   "most --init_log_std.")
 _DEMOS = flags.DEFINE_integer("demo_episodes", None, "Scripted demonstrations for behaviour "
                               "cloning and DAPG's augmented gradient (0: none).")
-_DAGGER_ROUNDS = flags.DEFINE_integer("dagger_rounds", None, "DAgger rounds after the "
-                                      "cloning (needs --demo_episodes).")
 _OBSERVE_TIME = flags.DEFINE_bool("observe_time", None, "Add the observation time_fraction "
                                   "(off in the paper; a policy acting on a timed plan needs it).")
 _CLOCK_STEPS = flags.DEFINE_integer("clock_steps", None, "With --observe_time: the steps "
@@ -96,7 +95,7 @@ def config_from_flags() -> config_lib.TrainConfig:
         episodes_per_iteration=_EPISODES.value, time_limit=_TIME_LIMIT.value,
         eval_every=_EVAL_EVERY.value, final_time_limit=_FINAL_TIME_LIMIT.value,
         final_retries=_FINAL_RETRIES.value, final_episodes=_FINAL_EPISODES.value,
-        demo_episodes=_DEMOS.value, dagger_rounds=_DAGGER_ROUNDS.value,
+        demo_episodes=_DEMOS.value,
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
         contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value, residual=_RESIDUAL.value,
         npg=dict(step_size=_STEP_SIZE.value, init_log_std=_INIT_LOG_STD.value,
@@ -125,7 +124,7 @@ def main(argv):
     try:
         config = config_from_flags()
         # Validates names and loads the synergy bundle (before any teacher trials).
-        builder.make_env_factory(dataclasses.replace(config, residual=False, final_retries=0))()
+        builder.make_env_factory(dataclasses.replace(config, residual=False))()
     except (ValueError, TypeError) as e:
         raise app.UsageError(str(e)) from e
     workdir = _WORKDIR.value or os.path.join(

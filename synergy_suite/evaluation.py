@@ -96,9 +96,9 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
 
 def _planar_pose(env) -> Tuple[float, float, float]:
     """(x, y, yaw) of the task's object, as the episode starts."""
-    from synergy_suite.tasks import scripted_policy
+    from synergy_suite.tasks import kinematics
     position, quaternion = env.task.prop.get_pose(env.physics)
-    return float(position[0]), float(position[1]), scripted_policy.object_yaw(quaternion)
+    return float(position[0]), float(position[1]), kinematics.object_yaw(quaternion)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,8 +120,8 @@ class PoseBins:
 def hand_turn_degrees(yaw) -> np.ndarray:
     """How far (degrees, in [0, 90]) the hand must turn from home to lay an object
     of this yaw across its fingers."""
-    from synergy_suite.tasks import scripted_policy
-    return np.degrees(np.abs(scripted_policy.fold_yaw(yaw)))
+    from synergy_suite.tasks import kinematics
+    return np.degrees(np.abs(kinematics.fold_yaw(yaw)))
 
 
 def success_by_pose(result: EvalResult, bins: PoseBins = PoseBins()

@@ -13,12 +13,12 @@ import io
 import json
 import os
 import time
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
 from synergy_suite import fileio
-from synergy_suite.agents.npg import config as config_lib, teacher as teacher_lib, training
+from synergy_suite.agents.npg import config as config_lib, training
 from synergy_suite.tasks import objects
 
 # The paper's Table 2: success % (mean, std over 3 seeds), 5000 x 200 x 1000 steps.
@@ -34,71 +34,49 @@ PAPER_TABLE2 = {
 
 @dataclasses.dataclass(frozen=True)
 class ExperimentConfig:
+    """Every (object, action space, seed) trained by one recipe (config.RECIPES). The
+    budget fields left None are the recipe's; none of them is per object."""
     workdir: str = "runs/experiment"
+    recipe: str = config_lib.DEFAULT_RECIPE
     objects: Sequence[str] = objects.NAMES
     action_spaces: Sequence[str] = ("synergy", "joints")
-    seeds: Sequence[int] = (0,)
-    iterations: int = 50
-    episodes_per_iteration: int = 40
-    time_limit: int = 200
-    eval_every: int = 10
-    eval_episodes: int = 100
+    seeds: Sequence[int] = (0, 1, 2)
     num_actors: int = 2
     executor: str = "process"
     synergy_dir: str = ""
-    demo_episodes: int = 0  # > 0: DAPG-style start from scripted demonstrations
-    init_log_std: float = config_lib.NPGConfig.init_log_std
-    min_log_std: float = config_lib.NPGConfig.min_log_std
-    dagger_rounds: int = 0  # DAgger rounds after the cloning (needs demo_episodes)
-    observe_time: bool = False  # the time_fraction observation (off in the paper)
-    clock_steps: int = 0  # the steps time_fraction counts over; 0: time_limit
-    contact_cone: str = "pyramidal"  # MuJoCo's friction cone of every run's scene
     physics: str = "fast"  # the physics scene of every run (RelocateConfig.physics)
-    teacher: str = "default"  # the scripted plan of demonstrations and DAgger labels
-    policy_hidden: Tuple[int, ...] = config_lib.NPGConfig.policy_hidden  # the paper's 64, 64
-    bc_epochs: int = config_lib.NPGConfig.bc_epochs  # of each cloning fit (DAPG: 5)
-    residual: bool = False  # the policy corrects its teacher's plan (TrainConfig.residual)
+    iterations: Optional[int] = None
+    episodes_per_iteration: Optional[int] = None
+    time_limit: Optional[int] = None
+    eval_every: Optional[int] = None
+    eval_episodes: Optional[int] = None
+    final_time_limit: Optional[int] = None
+    final_episodes: Optional[int] = None
 
     def __post_init__(self):
-        self.npg_config()  # bad NPG settings fail here, before any run starts
-        if self.residual and (self.demo_episodes or self.teacher == "lookahead"):
-            raise ValueError("a residual policy starts as its teacher: it takes no "
-                             "demonstrations (--demo_episodes=0) and a teacher that follows "
-                             "one plan through an episode (not lookahead)")
-        if self.clock_steps < 0:
-            raise ValueError(f"clock_steps must be >= 0 (0: time_limit), got {self.clock_steps}")
-        from synergy_suite.tasks import physics, relocate  # physics side, only for names
-        relocate.check_contact_cone(self.contact_cone)
-        physics.get(self.physics)
+        for name in self.objects:  # every run's settings fail here, before any starts
+            for space in self.action_spaces:
+                self.run_config(name, space, self.seeds[0] if self.seeds else 0)
 
-    def npg_config(self) -> config_lib.NPGConfig:
-        return config_lib.NPGConfig(init_log_std=self.init_log_std,
-                                    min_log_std=self.min_log_std,
-                                    policy_hidden=tuple(self.policy_hidden),
-                                    bc_epochs=self.bc_epochs)
+    def run_config(self, object_name: str, action_space: str, seed: int):
+        return config_lib.recipe_config(
+            self.recipe, task=f"relocate_{object_name}", action_space=action_space,
+            synergy_dir=self.synergy_dir, seed=seed, num_actors=self.num_actors,
+            executor=self.executor, physics=self.physics, iterations=self.iterations,
+            episodes_per_iteration=self.episodes_per_iteration, time_limit=self.time_limit,
+            eval_every=self.eval_every, eval_episodes=self.eval_episodes,
+            final_time_limit=self.final_time_limit, final_episodes=self.final_episodes)
+
+    @property
+    def example(self) -> config_lib.TrainConfig:
+        """The settings every run shares (those of the first)."""
+        return self.run_config(self.objects[0], self.action_spaces[0], self.seeds[0])
 
     @property
     def steps_per_run(self) -> int:
-        return self.iterations * self.episodes_per_iteration * self.time_limit
-
-    @property
-    def imitation_steps_per_run(self) -> int:
-        """Env steps spent before NPG: demonstrations and DAgger rounds."""
-        if not self.demo_episodes:
-            return 0
-        episodes = self.demo_episodes + self.dagger_rounds * config_lib.TrainConfig.dagger_episodes
-        return episodes * self.time_limit
-
-    def run_config(self, object_name: str, action_space: str, seed: int):
-        return config_lib.TrainConfig(
-            task=f"relocate_{object_name}", action_space=action_space,
-            synergy_dir=self.synergy_dir, seed=seed, iterations=self.iterations,
-            episodes_per_iteration=self.episodes_per_iteration, time_limit=self.time_limit,
-            num_actors=self.num_actors, executor=self.executor, eval_every=self.eval_every,
-            eval_episodes=self.eval_episodes, demo_episodes=self.demo_episodes,
-            dagger_rounds=self.dagger_rounds, observe_time=self.observe_time,
-            clock_steps=self.clock_steps, contact_cone=self.contact_cone,
-            physics=self.physics, teacher=self.teacher, residual=self.residual, npg=self.npg_config())
+        """NPG env steps per policy (the teacher search and evaluations on top)."""
+        c = self.example
+        return c.iterations * c.episodes_per_iteration * c.time_limit
 
     def run_dir(self, object_name, action_space, seed) -> str:
         return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
@@ -115,6 +93,7 @@ def run_one(config: ExperimentConfig, object_name, action_space, seed,
             progress: bool = True, stop_after=None) -> Dict:
     """Trains (or resumes) one run; returns its result (read back if already done)."""
     run_dir = config.run_dir(object_name, action_space, seed)
+    run_config = config.run_config(object_name, action_space, seed)
     path = result_path(run_dir)
     if os.path.exists(path):
         with open(path) as f:
@@ -122,27 +101,31 @@ def run_one(config: ExperimentConfig, object_name, action_space, seed,
         # Results written before `iterations` was recorded: one progress row per iteration.
         done = int(result["iterations"]) if "iterations" in result else len(
             load_history(run_dir))
-        if done == config.iterations:
+        if done == run_config.iterations:
             return result
-        if done > config.iterations:
+        if done > run_config.iterations:
             raise ValueError(f"{run_dir} finished {done} iterations, more than the "
-                             f"{config.iterations} asked for: use --iterations={done} or "
-                             "another --workdir")
+                             f"{run_config.iterations} asked for: use --iterations={done} "
+                             "or another --workdir")
         # Finished with fewer iterations: continue it from its last checkpoint. The old
         # result stays until the new one replaces it, so an interruption loses nothing.
     start = time.time()
-    loop = training.TrainingLoop(config.run_config(object_name, action_space, seed), run_dir,
-                                 progress=progress)
+    loop = training.TrainingLoop(run_config, run_dir, progress=progress)
     try:
         history = loop.run(stop_after=stop_after)
+        if loop.iteration < run_config.iterations:  # stopped early: no result yet
+            return {}
+        final = loop.final_evaluation()
     finally:
         loop.close()
-    if loop.iteration < config.iterations:  # stopped early: no result yet
-        return {}
     last = history[-1]
+    scored = final or dict(success_rate=last["eval_success_rate"],
+                           mean_return=last["eval_return"], time_limit=run_config.time_limit)
     result = dict(object=object_name, action_space=action_space, seed=seed,
-                  iterations=loop.iteration, success_rate=last["eval_success_rate"],
-                  eval_return=last["eval_return"],
+                  iterations=loop.iteration, success_rate=scored["success_rate"],
+                  eval_return=scored["mean_return"], scored_time_limit=scored["time_limit"],
+                  plan_success_rate=scored.get("plan_success_rate"),
+                  training_horizon_success_rate=last["eval_success_rate"],
                   env_steps=int(last["env_steps"]), wall_seconds_last_session=time.time() - start,
                   sampling_seconds=float(sum(r["time_sampling"] for r in history)))
     fileio.atomic_write(path, json.dumps(result, indent=1).encode())
@@ -156,45 +139,19 @@ def load_history(run_dir: str) -> List[Dict[str, float]]:
 
 def table2(config: ExperimentConfig, results: List[Dict]) -> str:
     """Markdown: success % mean +- std over seeds, ours beside the paper's."""
-    lines = [f"Success % of the deterministic policy on {config.eval_episodes} episodes; "
-             f"budget {config.steps_per_run:,} env steps per policy ({config.iterations} "
-             f"iterations x {config.episodes_per_iteration} episodes x horizon "
-             f"{config.time_limit}); seeds {list(config.seeds)}"
-             + (f"; MuJoCo's {config.contact_cone} friction cones"
-                if config.contact_cone != "pyramidal" else "")
-             + (f"; each run starts from {config.demo_episodes} scripted demonstrations "
-                f"(behaviour cloning"
-                + (f", {config.dagger_rounds} DAgger rounds" if config.dagger_rounds else "")
-                + f" + DAPG's augmented gradient, initial log-std {config.init_log_std}"
-                + (f", log-std floor {config.min_log_std}"
-                   if config.min_log_std != config_lib.NPGConfig.min_log_std else "")
-                + (", time observed" if config.observe_time else "")
-                + (f" (clock {config.clock_steps} steps)" if config.clock_steps else "")
-                + (f", policy {'x'.join(map(str, config.policy_hidden))}"
-                   if tuple(config.policy_hidden) != config_lib.NPGConfig.policy_hidden
-                   else "")
-                + (f", {config.bc_epochs} cloning epochs"
-                   if config.bc_epochs != config_lib.NPGConfig.bc_epochs else "")
-                + (f", teacher {config.teacher} (grasp trials"
-                   + (" and the bin round" if config.teacher in teacher_lib.BINNINGS
-                      else "")
-                   + " in each run's teacher.json"
-                   + (", lookahead simulations in its demonstrations.json"
-                      if config.teacher == "lookahead" else "") + ", on top)"
-                   if config.teacher != "default" else "")
-                + f"; {config.imitation_steps_per_run:,} env steps of demonstrations and "
-                "DAgger on top of the budget)"
-                if config.demo_episodes else
-                f"; each policy a residual on its teacher's plan (teacher {config.teacher}"
-                + (", grasp trials"
-                   + (" and the bin round" if config.teacher in teacher_lib.BINNINGS else "")
-                   + " in each run's teacher.json, on top" if config.teacher != "default"
-                   else "")
-                + "; initial log-std "
-                f"{config.init_log_std}, log-std floor {config.min_log_std}"
-                + (", time observed" if config.observe_time else "") + ")"
-                if config.residual else "; from scratch")
-             + ". Paper: from scratch, 5000 x 200 x 1000 (10^9 steps), 3 seeds.", ""]
+    c = config.example
+    scored = (f"at {c.final_time_limit} steps"
+              + (f" with up to {c.final_retries} re-grasps of the plan" if c.final_retries
+                 else "") + f" on {c.final_episodes} episodes" if c.final_time_limit
+              else f"at {c.time_limit} steps on {c.eval_episodes} episodes")
+    lines = [f"Success % of the deterministic policy {scored}; recipe `{config.recipe}`: "
+             f"{config.steps_per_run:,} NPG env steps per policy ({c.iterations} iterations "
+             f"x {c.episodes_per_iteration} episodes x horizon {c.time_limit})"
+             + (f", a residual on the plan its teacher search chose (the search's env steps "
+                "in each run's teacher.json, on top)" if c.residual else "")
+             + (f", {c.demo_episodes} demonstrations" if c.demo_episodes else "")
+             + f", {c.contact_cone} friction cones; seeds {list(config.seeds)}. Paper: from "
+             "scratch, 5000 x 200 x 1000 (10^9 steps), 3 seeds.", ""]
     header = "| object | " + " | ".join(
         f"{a} (ours) | {a} (paper)" if a in ("joints", "synergy") else f"{a} (ours)"
         for a in config.action_spaces) + " |"
@@ -233,40 +190,26 @@ def _read_json(path: str) -> Dict:
 
 
 def teacher_table(config: ExperimentConfig) -> str:
-    """Markdown, one row per run: what taught it and how well (from its workdir files)."""
+    """Markdown, one row per run: the plan its teacher search chose, what the search cost,
+    and how well the plan alone and the final policy did (from its workdir files)."""
     def percent(value):
         return "—" if value is None else f"{100 * value:.0f}"
 
-    lines = ["| object | action space | seed | teacher plan | grasp synergy | trial steps "
-             "| lookahead steps | demonstrations % | last DAgger round % "
-             "| clone (residual: start) % | final policy % |", "|---" * 11 + "|"]
+    lines = ["| object | action space | seed | teacher plan | grasp synergy | closing steps "
+             "| search steps | plan alone % | policy % |", "|---" * 9 + "|"]
     for name, space, seed in config.runs():
         run_dir = config.run_dir(name, space, seed)
         chosen = _read_json(os.path.join(run_dir, "teacher.json"))
-        demos = _read_json(os.path.join(run_dir, "demonstrations.json"))
         result = _read_json(result_path(run_dir))
         plan = chosen.get("plan", {})
-        bins = chosen.get("yaw_bins") if config.teacher in teacher_lib.BINNINGS else None
-        if bins:  # the best of the bin round, which ranks on more episodes
-            plan = teacher_lib.ranked_finalists(chosen)[bins["overall"]]
         synergy = plan.get("grasp_synergy")
-        rounds = demos.get("dagger_clone_success_rates") or [None]
-        geometry = plan.get("geometry", config.teacher if config.demo_episodes
-                            or config.residual else "—")
-        if config.teacher == "lookahead" and chosen:
-            geometry = f"per episode among {len(chosen['finalists'])}; best: {geometry}"
-        if bins and config.teacher in teacher_lib.RERANKING:
-            geometry = f"{geometry} (rank {bins['overall'] + 1} of the trials)"
-        elif bins:
-            geometry = (f"per yaw bin ({len(bins['choice'])}), {len(set(bins['choice']))} "
-                        f"of {len(chosen['finalists'])} finalists; best: {geometry}")
+        closing = plan["carry_at"] - plan["close_at"] if plan else None
         lines.append(" | ".join([
-            f"| {name}", space, str(seed), geometry,
+            f"| {name}", space, str(seed), plan.get("geometry", "—"),
             "—" if synergy is None else "(" + ", ".join(f"{v:g}" for v in synergy) + ")",
+            "—" if closing is None else str(closing),
             f"{chosen['env_steps']:,}" if chosen else "0",
-            f"{demos.get('teacher_simulated_steps', 0):,}",
-            percent(demos.get("demo_success_rate")), percent(rounds[-1]),
-            percent(start_success_rate(run_dir)),
+            percent(result.get("plan_success_rate")),
             percent(result.get("success_rate"))]) + " |")
     return "\n".join(lines) + "\n"
 
@@ -336,49 +279,6 @@ def figure5(config: ExperimentConfig, path: str):
     fileio.atomic_write(path, buffer.getvalue())
 
 
-def yaw_bin_figure(config: ExperimentConfig, path: str) -> bool:
-    """Per run of a `binned`, `reranked` or `turned` teacher: each finalist's success % in each
-    yaw bin of its bin round, the bins' choices framed. False (nothing written) if no
-    run has one."""
-    panels = []
-    for name, space, seed in config.runs():
-        chosen = _read_json(os.path.join(config.run_dir(name, space, seed), "teacher.json"))
-        if "yaw_bins" in chosen:
-            panels.append((f"{name} {space} seed {seed}", chosen["yaw_bins"]))
-    if not panels:
-        return False
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
-    columns = min(3, len(panels))
-    rows = -(-len(panels) // columns)
-    figure, axes = plt.subplots(rows, columns, figsize=(5.2 * columns, 3.2 * rows),
-                                squeeze=False)
-    for axis, (title, bins) in zip(axes.flat, panels):
-        counts = np.maximum(np.array(bins["episodes_per_bin"]), 1)
-        rates = 100 * np.array(bins["successes"]) / counts
-        image = axis.imshow(rates, vmin=0, vmax=100, cmap="viridis", aspect="auto")
-        for k, j in enumerate(bins["choice"]):
-            axis.add_patch(Rectangle((k - 0.5, j - 0.5), 1, 1, fill=False, ec="red", lw=2))
-        width = 360 / len(bins["choice"])
-        axis.set_xticks(range(len(bins["choice"])),
-                        [f"{-180 + width * k:.0f}" for k in range(len(bins["choice"]))],
-                        fontsize=7)
-        axis.set(title=title, xlabel="object's initial yaw, bin start (degrees)",
-                 ylabel="finalist (rank)")
-        figure.colorbar(image, ax=axis, label="success %")
-    for axis in list(axes.flat)[len(panels):]:
-        axis.axis("off")
-    figure.suptitle("The teacher's bin round (red: the plan each bin follows)")
-    figure.tight_layout()
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=80)
-    plt.close(figure)
-    fileio.atomic_write(path, buffer.getvalue())
-    return True
-
-
 def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: int = 6,
                 size: int = 200, seed: int = 0):
     """Rows: each action space's final policy; columns: frames of one episode."""
@@ -389,12 +289,13 @@ def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: i
         run_dir = config.run_dir(object_name, space, config.seeds[0])
         state = training.load_checkpoint(os.path.join(run_dir, training.CHECKPOINT_NAME))
         policy = acting.NumpyPolicy(state["policy"])
-        env = builder.make_env_factory(config.run_config(object_name, space, config.seeds[0]),
-                                       run_dir)(seed=seed)  # its observations, its plan
+        run_config = config.run_config(object_name, space, config.seeds[0])
+        env = builder.make_env_factory(run_config, run_dir)(seed=seed)  # its observations, plan
+        horizon = run_config.time_limit
         timestep = env.reset()
-        shots = set(np.linspace(0, config.time_limit - 1, frames).astype(int).tolist())
+        shots = set(np.linspace(0, horizon - 1, frames).astype(int).tolist())
         images = []
-        for t in range(config.time_limit):
+        for t in range(horizon):
             if t in shots:
                 images.append(env.physics.render(size, size, camera_id="fixed"))
             timestep = env.step(policy.mean(acting.flatten_observation(timestep.observation)))

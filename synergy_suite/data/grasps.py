@@ -26,7 +26,7 @@ from typing import Callable, Dict, Optional
 import numpy as np
 import trimesh
 
-from synergy_suite.tasks import adroit, scripted
+from synergy_suite.tasks import adroit, kinematics
 from synergy_suite.tasks.action_spaces import ARM_AND_WRIST
 
 CONTACT_SHARPNESS = 150.0  # 1/m
@@ -177,19 +177,19 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
                   quaternion=quat)
     physics.forward()
     start = prop.get_pose(physics)[0].copy()
-    center = start + _quat_to_matrix(quat) @ scripted.grasp_center(prop)
+    center = start + _quat_to_matrix(quat) @ kinematics.grasp_center(prop)
 
-    q = scripted.place_grasp_point(
+    q = kinematics.place_grasp_point(
         physics, hand, center + np.array([0.0, -params["set_back"], params["height"]]))
     if _object_penetrated(physics, hand, prop):
         return None
 
     ranges = hand.control_ranges(physics)
     control = hand.home_control(physics)
-    control[:6] = q / scripted.SERVO_RATIO
+    control[:6] = q / kinematics.SERVO_RATIO
     control[6:8] = np.clip(control[6:8] + params["wrist"], ranges[6:8, 0], ranges[6:8, 1])
     for _ in range(30):
-        scripted.step(env, control)
+        kinematics.step(env, control)
 
     # Coupled closing, finger by finger, until touch.
     goal = control.copy()
@@ -201,7 +201,7 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
         for joint, factor in (("J2", 1.0), ("J1", coupling), ("J0", coupling)):
             i = names.index(f"A_{f}{joint}")
             goal[i] = min(params["closure"] * factor * ranges[i, 1], ranges[i, 1])
-    for (name, value), jitter in zip(scripted.THUMB_OPPOSED.items(), params["thumb"]):
+    for (name, value), jitter in zip(kinematics.THUMB_OPPOSED.items(), params["thumb"]):
         i = names.index(name)
         goal[i] = np.clip(value + jitter, ranges[i, 0], ranges[i, 1])
     closing = list(active) + ["TH"]
@@ -218,12 +218,12 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
         for i, f in finger_of.items():
             if f not in frozen:  # a touching finger stops where it is
                 control[i] = pre_shape[i] + (goal[i] - pre_shape[i]) * k / steps
-        scripted.step(env, control)
+        kinematics.step(env, control)
     for i in finger_of:  # squeeze: a little further than first contact
         control[i] = np.clip(control[i] + sampler.squeeze * np.sign(goal[i] - pre_shape[i]),
                              ranges[i, 0], ranges[i, 1])
     for _ in range(20):
-        scripted.step(env, control)
+        kinematics.step(env, control)
     finger_joints = physics.bind(hand.joints[8:])
     joint_angles = np.array(finger_joints.qpos, np.float64)
     finger_commands = control[ARM_AND_WRIST:].copy()  # the lift moves only the arm
@@ -240,7 +240,7 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     if hold_with == "angles":
         control[ARM_AND_WRIST:] = joint_angles
         for _ in range(20):
-            scripted.step(env, control)
+            kinematics.step(env, control)
     if not _lift_and_shake(env, control, start):
         return None
     if mesh is None:
@@ -304,13 +304,13 @@ def _lift_and_shake(env, control, start, lift_steps=100, shake_steps=100) -> boo
     base = control.copy()
     for k in range(1, lift_steps + 1):
         control[arty] = base[arty] + (ranges[arty, 1] - base[arty]) * k / lift_steps
-        scripted.step(env, control)
+        kinematics.step(env, control)
     lifted = control.copy()
     for k in range(shake_steps):  # 2.5 Hz side-to-side and a small twist
         phase = np.sin(2 * np.pi * 2.5 * k * 0.01)
         control[0] = np.clip(lifted[0] + 0.02 * phase, ranges[0, 0], ranges[0, 1])
         control[5] = np.clip(lifted[5] + 0.1 * phase, ranges[5, 0], ranges[5, 1])
-        scripted.step(env, control)
+        kinematics.step(env, control)
     position = task.prop.get_pose(physics)[0]
     palm = physics.bind(task.hand.palm_site).xpos
     return bool(position[2] - start[2] > 0.08 and np.linalg.norm(palm - position) < 0.06)

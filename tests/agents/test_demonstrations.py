@@ -126,37 +126,13 @@ def test_a_run_with_demonstrations_clones_then_resumes_without_recollecting(tmp_
         _loop(_demo_config(demo_episodes=3), tmp_path)  # the config itself differs
 
 
-def test_a_dagger_round_lets_the_clone_act_and_the_scripted_plan_label():
-    env = _apple("joints")
-    obs_dim, action_dim = builder.environment_shapes(env)
-    learner = learning.NPGLearner(obs_dim, action_dim, 30, NPGConfig(), seed=0)
-    snapshot = learner.get_variables(["policy"])[0]  # near-zero actions: not the plan's
-    visited = demonstrations.collect(env, 2, seed=5, progress=False, snapshot=snapshot,
-                                     round_index=1)
-    demos = demonstrations.collect(env, 2, seed=5, progress=False)
-    assert visited.observations.shape == demos.observations.shape
-    # Other states (the clone acted), labelled with the scripted actions: far from the
-    # clone's own outputs.
-    assert not np.allclose(visited.observations, demos.observations)
-    policy = acting.NumpyPolicy(snapshot)
-    clone = np.array([policy.mean(o) for o in visited.observations])
-    assert np.mean((clone - visited.actions) ** 2) > 0.05
-    again = demonstrations.collect(env, 2, seed=5, progress=False, snapshot=snapshot,
-                                   round_index=1)
-    np.testing.assert_array_equal(visited.actions, again.actions)  # seeded per round
-    both = demonstrations.concatenate([demos, visited])
-    assert both.episodes == 4 and len(both.observations) == 120
-
-
-def test_dagger_rounds_refit_the_clone_and_checkpoint_it(tmp_path):
-    config = _demo_config(dagger_rounds=2, dagger_episodes=1, observe_time=True,
-                          iterations=1, eval_every=1)
+def test_the_clone_is_scored_and_checkpointed_before_npg(tmp_path):
+    config = _demo_config(observe_time=True, iterations=1, eval_every=1)
     loop = _loop(config, tmp_path)
     assert loop.iteration == 0 and (tmp_path / training.CHECKPOINT_NAME).exists()
     import json
     summary = json.loads((tmp_path / "demonstrations.json").read_text())
-    assert len(summary["dagger_clone_success_rates"]) == 2
-    assert summary["dagger_steps"] == (2 + 2 * 1) * 30
+    assert summary["episodes"] == 2 and summary["steps"] == 2 * 30
     # The clone NPG starts from (the checkpointed policy) is evaluated as the final one.
     clone = training.load_checkpoint(str(tmp_path / training.CHECKPOINT_NAME))["policy"]
     factory = builder.make_env_factory(config)
@@ -167,8 +143,6 @@ def test_dagger_rounds_refit_the_clone_and_checkpoint_it(tmp_path):
     obs_dim, _ = builder.environment_shapes(builder.make_env_factory(config)())
     assert obs_dim == builder.environment_shapes(_apple())[0] + 1  # time_fraction
     loop.run()
-    with pytest.raises(ValueError, match="dagger_rounds needs demo_episodes"):
-        _demo_config(demo_episodes=0, dagger_rounds=1)
 
 
 def test_a_cloned_policy_keeps_its_normalizer_through_steps_and_resumes():

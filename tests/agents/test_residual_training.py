@@ -11,9 +11,9 @@ import pytest
 
 from synergy_suite import evaluation
 from synergy_suite.agents import executors
-from synergy_suite.agents.npg import acting, builder, teacher, training
+from synergy_suite.agents.npg import acting, builder, training
 from synergy_suite.agents.npg.config import TrainConfig
-from synergy_suite.tasks import residual, scripted_policy
+from synergy_suite.experts import plans, residual, search as teacher
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -22,7 +22,7 @@ def _config(**overrides):
     return TrainConfig(**{**dict(
         task="relocate_banana", action_space="synergy", seed=4, iterations=2,
         episodes_per_iteration=2, time_limit=30, executor="local", eval_every=1,
-        eval_episodes=2, observe_time=True, teacher="selected", residual=True,
+        eval_episodes=2, observe_time=True, teacher="search", residual=True,
         checkpoint_every=1), **overrides})
 
 
@@ -36,12 +36,9 @@ def _workdir_with_plan(path, index=-1):
     return teacher.plan_from(candidate)
 
 
-@pytest.mark.parametrize("overrides,message", [
-    (dict(demo_episodes=2), "takes no demonstrations"),
-    (dict(teacher="lookahead"), "not lookahead")])
-def test_a_residual_run_refuses_demonstrations_and_the_lookahead_teacher(overrides, message):
-    with pytest.raises(ValueError, match=message):
-        _config(**overrides)
+def test_a_residual_run_refuses_demonstrations():
+    with pytest.raises(ValueError, match="takes no demonstrations"):
+        _config(demo_episodes=2)
 
 
 def test_the_environment_acts_on_the_plan_in_the_workdir(tmp_path):
@@ -66,7 +63,7 @@ def test_the_policy_starts_at_zero_so_the_run_starts_as_its_teacher(tmp_path):
         start = json.load(f)
     # The start is the plan's own score on the evaluation episodes of iteration 0.
     plain = builder.make_env_factory(_config(residual=False))()
-    expert = scripted_policy.ScriptedRelocatePolicy(plain, plan)
+    expert = plans.ScriptedRelocatePolicy(plain, plan)
     returns, successes = [], []
     for seed in acting.episode_seeds(config.seed + training._EVAL_SALT, 0, 2):
         acting.seed_environment(plain, seed)
@@ -136,7 +133,7 @@ def test_eval_scores_a_residual_policy_on_its_plan_and_the_plan_alone(tmp_path):
     assert policy_line.endswith(expected.summary())
     # The teacher line: the plan alone, in the plain environment.
     plain = builder.make_env_factory(_config(residual=False))(seed=0)
-    alone = evaluation.evaluate(plain, scripted_policy.ScriptedRelocatePolicy(plain, plan),
+    alone = evaluation.evaluate(plain, plans.ScriptedRelocatePolicy(plain, plan),
                                 episodes=2, progress=False)
     assert teacher_line.endswith(alone.summary())
     # --plan_override changes the plan the policy acts on (e.g. re-grasps at a longer
@@ -156,7 +153,7 @@ def test_eval_scores_a_residual_policy_on_its_plan_and_the_plan_alone(tmp_path):
     assert on_lower.summary() != expected.summary()
     plain = builder.make_env_factory(_config(residual=False))(seed=0)
     alone_lower = evaluation.evaluate(
-        plain, scripted_policy.ScriptedRelocatePolicy(plain, lower), episodes=2,
+        plain, plans.ScriptedRelocatePolicy(plain, lower), episodes=2,
         progress=False)
     assert teacher_line.endswith(alone_lower.summary())
     broken = _eval(f"--checkpoint={run}", "--episodes=1", "--plan_override=close_at=1")

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from synergy_suite import evaluation, tasks
-from synergy_suite.tasks import scripted_policy
+from synergy_suite.experts import plans
+from synergy_suite.tasks import kinematics
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -65,7 +66,7 @@ def test_home_policy_keeps_the_object_and_scores_minus_distance():
     replay.reset()
     position, quaternion = replay.task.prop.get_pose(replay.physics)
     np.testing.assert_allclose(result.initial_poses[0, :2], position[:2])
-    assert np.isclose(result.initial_poses[0, 2], scripted_policy.object_yaw(quaternion))
+    assert np.isclose(result.initial_poses[0, 2], kinematics.object_yaw(quaternion))
     assert np.all((result.initial_poses[:, 1] >= -0.15) & (result.initial_poses[:, 1] <= 0.3))
 
 
@@ -131,9 +132,9 @@ def test_eval_runs_the_grasp_aligned_scripted_plan_with_overrides():
     assert ("scripted_plan=grasp_aligned  plan gravity_compensation=True "
             "grasp_synergy=(-1.0,0.0,1.0,0.0)  episodes 2") in line
     env = tasks.load("relocate_hammer", action_space="synergy", seed=4, time_limit=60)
-    plan = scripted_policy.RelocatePlan.grasp_aligned(
+    plan = plans.RelocatePlan.grasp_aligned(
         "hammer", gravity_compensation=True, grasp_synergy=(-1.0, 0.0, 1.0, 0.0))
-    expected = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(env, plan),
+    expected = evaluation.evaluate(env, plans.ScriptedRelocatePolicy(env, plan),
                                    episodes=2, progress=False)
     assert line.endswith(expected.summary())
 
@@ -182,11 +183,12 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     import json
 
     from synergy_suite.agents import executors
-    from synergy_suite.agents.npg import builder, config as config_lib, teacher, training
+    from synergy_suite.agents.npg import builder, config as config_lib, training
+    from synergy_suite.experts import search as teacher
     config = config_lib.TrainConfig(
         task="relocate_banana", action_space="synergy", seed=2, iterations=1,
         episodes_per_iteration=2, time_limit=30, executor="local", eval_every=1,
-        eval_episodes=1, demo_episodes=2, teacher="selected")
+        eval_episodes=1, demo_episodes=2, teacher="search")
     factory = builder.make_env_factory(config)
     candidate = teacher.candidate_plans(factory())[-1]
     run = tmp_path / "run"
@@ -200,16 +202,16 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     assert result.returncode == 0, result.stderr
     lines = [l for l in result.stdout.splitlines() if "episodes 2" in l]
     assert len(lines) == 2 and f"policy={run}" in lines[0]
-    assert f"teacher=selected  run={run}" in lines[1]
+    assert f"teacher=search  run={run}" in lines[1]
     # The teacher line is the chosen plan's own score, on the run's environment.
     env = factory(seed=0)
-    expected = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(
+    expected = evaluation.evaluate(env, plans.ScriptedRelocatePolicy(
         env, teacher.plan_from(candidate)), episodes=2, progress=False)
     assert lines[1].endswith(expected.summary())
     outcomes, heading, poses = report.read_text().strip().split("\n\n")
     rows = outcomes.splitlines()
     assert rows[0].startswith("| task | policy | episodes | success % | return | no_lift |")
-    assert len(rows) == 4 and rows[3].startswith(f"| relocate_banana | teacher=selected")
+    assert len(rows) == 4 and rows[3].startswith(f"| relocate_banana | teacher=search")
     counts = [int(c) for c in rows[3].strip("| ").split(" | ")[5:]]
     assert sum(counts) == 2 - expected.successes.sum()
     # By pose: both episodes in one forward bin and one turn bin, on each line.
@@ -226,9 +228,9 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     lower = _run(f"--teacher_of={run}", "--episodes=2", "--plan_override=hover=0.02")
     assert lower.returncode == 0, lower.stderr
     line = next(l for l in lower.stdout.splitlines() if "episodes 2" in l)
-    assert f"teacher=selected  run={run}  plan hover=0.02  episodes 2" in line
+    assert f"teacher=search  run={run}  plan hover=0.02  episodes 2" in line
     env = factory(seed=0)
-    changed = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(
+    changed = evaluation.evaluate(env, plans.ScriptedRelocatePolicy(
         env, dataclasses.replace(teacher.plan_from(candidate), hover=0.02)), episodes=2,
         progress=False)
     assert line.endswith(changed.summary()) and changed.summary() != expected.summary()
@@ -261,7 +263,7 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     assert policy_line.split("episodes 2")[1] != lines[0].split("episodes 2")[1]
     env = tasks.load("relocate_banana", seed=0, action_space="synergy", time_limit=60,
                      clock_steps=30)
-    at_60 = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(
+    at_60 = evaluation.evaluate(env, plans.ScriptedRelocatePolicy(
         env, teacher.plan_from(candidate)), episodes=2, progress=False)
     assert teacher_line.endswith(at_60.summary()) and at_60.summary() != expected.summary()
     bad = _run(f"--checkpoint={run}", "--episodes=1", "--run_time_limit=0")
@@ -275,7 +277,7 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     assert "contact_cone=elliptic  episodes 2" in line
     env = tasks.load("relocate_banana", seed=0, action_space="synergy", time_limit=30,
                      contact_cone="elliptic")
-    in_elliptic = evaluation.evaluate(env, scripted_policy.ScriptedRelocatePolicy(
+    in_elliptic = evaluation.evaluate(env, plans.ScriptedRelocatePolicy(
         env, teacher.plan_from(candidate)), episodes=2, progress=False)
     assert line.endswith(in_elliptic.summary())
     same = _run(f"--teacher_of={run}", "--episodes=2", "--contact_cone=pyramidal")

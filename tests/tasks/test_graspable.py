@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from synergy_suite import tasks
-from synergy_suite.tasks import scripted
+from synergy_suite.tasks import kinematics
 
 SET_BACK = {"apple": 0.02, "banana": 0.035, "flashlight": 0.05, "camera": 0.065,
             "lightbulb": 0.02, "hammer": 0.065}
@@ -24,7 +24,7 @@ def test_scripted_top_grasp_lifts_the_object(name):
                   quaternion=np.array([1.0, 0.0, 0.0, 0.0]))
     env.physics.forward()
     object_name = name.split("_", 1)[1]
-    lifted = scripted.top_grasp_and_lift(env, scripted.TopGrasp(
+    lifted = kinematics.top_grasp_and_lift(env, kinematics.TopGrasp(
         set_back=SET_BACK[object_name], closure=1.0 if object_name in (
             "flashlight", "camera", "hammer") else 0.9))
     assert lifted > 0.12, f"{name}: rose {lifted:.3f} m"  # held for 1 s after the lift
@@ -35,7 +35,7 @@ def test_scripted_top_grasp_lifts_the_object(name):
 def test_without_fingers_closing_nothing_is_lifted():
     env = tasks.load("relocate_apple", seed=0, time_limit=1000)
     env.reset()
-    assert scripted.top_grasp_and_lift(env, scripted.TopGrasp(closure=0.0)) < 0.01
+    assert kinematics.top_grasp_and_lift(env, kinematics.TopGrasp(closure=0.0)) < 0.01
 
 
 def test_the_arm_solver_poses_the_wrist_it_is_given_and_refuses_other_joints():
@@ -46,12 +46,12 @@ def test_the_arm_solver_poses_the_wrist_it_is_given_and_refuses_other_joints():
     target = env.task.prop.get_pose(env.physics)[0] + [0.0, -0.08, 0.08]
     joints = ("ARTx", "ARTz", "ARRx", "ARRz")
     for wrist in (0.0, -0.4):
-        q = scripted.solve_arm(env.physics, hand, target, joints,
+        q = kinematics.solve_arm(env.physics, hand, target, joints,
                                {"ARRy": 0.0, "WRJ1": wrist})
         # The reach is measured with the same wrist: a turned wrist moves the palm.
-        assert scripted.reach_error(env.physics, hand, q, target, {"WRJ1": wrist}) < 1e-3
+        assert kinematics.reach_error(env.physics, hand, q, target, {"WRJ1": wrist}) < 1e-3
         if wrist:
-            assert scripted.reach_error(env.physics, hand, q, target) > 0.02
+            assert kinematics.reach_error(env.physics, hand, q, target) > 0.02
     np.testing.assert_array_equal(env.physics.data.qpos, before)  # physics untouched
     with pytest.raises(ValueError, match=r"\['FFJ0'\] are neither arm nor wrist joints"):
-        scripted.solve_arm(env.physics, hand, target, joints, {"FFJ0": 0.1})
+        kinematics.solve_arm(env.physics, hand, target, joints, {"FFJ0": 0.1})

@@ -10,6 +10,7 @@ import dm_env
 import numpy as np
 
 from synergy_suite.agents import core
+from synergy_suite.tasks.seeding import episode_seeds, seed_environment  # noqa: F401
 
 
 def flatten_observation(observation) -> np.ndarray:
@@ -23,13 +24,6 @@ def observation_size(spec) -> int:
     if isinstance(spec, dict):
         return int(sum(np.prod(s.shape) for s in spec.values()))
     return int(np.prod(spec.shape))
-
-
-def episode_seeds(run_seed: int, iteration: int, count: int) -> List[int]:
-    """Per-episode seeds from (run seed, iteration, index): the same episodes
-    whatever the number of actors or the order they finish in."""
-    sequence = np.random.SeedSequence([run_seed, iteration])
-    return [int(s.generate_state(1)[0]) for s in sequence.spawn(count)]
 
 
 class NumpyPolicy:
@@ -102,14 +96,6 @@ def episode_success(env) -> bool:
     """The task's verdict where it has one (Relocate), else False."""
     task = getattr(env, "task", None)
     return bool(getattr(task, "episode_success", False))
-
-
-def seed_environment(env, seed: int):
-    """Make the next reset of a composer (or test) environment depend on `seed` only."""
-    random_state = getattr(env, "random_state", None)
-    if random_state is None:
-        raise TypeError(f"{type(env).__name__} has no random_state to seed per episode")
-    random_state.seed(seed % 2 ** 32)
 
 
 def collect(env, snapshot: Dict[str, Any], seeds: Sequence[Tuple[int, int]],

@@ -1,6 +1,7 @@
 """Builds the pieces of an NPG run from a TrainConfig."""
 
 import dataclasses
+import os
 from typing import Optional
 
 from synergy_suite.agents.npg import acting
@@ -18,8 +19,8 @@ class TaskFactory:
     clock_steps: int = 0  # 0: time_limit
     contact_cone: str = "pyramidal"
     physics: str = "fast"  # RelocateConfig.physics
-    # A scripted plan (tasks.experts.make_expert takes it): the policy's action is a
-    # residual added to the plan's (tasks/residual.py). None: the task's own actions.
+    # A scripted plan (experts.plans.RelocatePlan): the policy's action is a
+    # residual added to the plan's (experts/residual.py). None: the task's own actions.
     base_plan: Optional[object] = None
 
     def __call__(self, seed=None):
@@ -32,7 +33,7 @@ class TaskFactory:
                          contact_cone=self.contact_cone, physics=self.physics)
         if self.base_plan is None:
             return env
-        from synergy_suite.tasks import residual
+        from synergy_suite.experts import residual
         return residual.ResidualEnvironment(env, self.base_plan)
 
 
@@ -48,10 +49,23 @@ def make_env_factory(config: TrainConfig, workdir: Optional[str] = None,
     if workdir is None:
         raise ValueError("a residual run acts on its teacher's plan: its environment "
                          "needs the run's workdir (teacher.json)")
-    from synergy_suite.agents.npg import teacher
-    plan = teacher.make_plan(workdir, factory(), config.teacher, config.seed,
-                             progress=progress)
-    return dataclasses.replace(factory, base_plan=plan)
+    return dataclasses.replace(factory, base_plan=teacher_plan(config, factory, workdir,
+                                                               progress))
+
+
+def teacher_plan(config: TrainConfig, factory: TaskFactory, workdir: Optional[str],
+                 progress: bool = False):
+    """The run's scripted plan (experts/search.py): kept in `workdir`, or searched now on
+    the run's task at its training horizon and, where the run is scored at another
+    (final_time_limit), there too, with the re-grasps it is scored with."""
+    from synergy_suite.experts import search
+    plain = dataclasses.replace(factory, base_plan=None)
+    horizon_env = None
+    if config.teacher == "search" and config.final_time_limit and not os.path.exists(
+            os.path.join(workdir or "", search.FILE_NAME)):
+        horizon_env = dataclasses.replace(plain, time_limit=config.final_time_limit)()
+    return search.make_plan(workdir, plain(), config.teacher, config.seed, progress=progress,
+                            horizon_env=horizon_env, retries=config.final_retries)
 
 
 def environment_shapes(env):

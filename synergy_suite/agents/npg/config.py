@@ -3,7 +3,7 @@
 import dataclasses
 from typing import Tuple
 
-from synergy_suite.agents.npg import teacher
+from synergy_suite.experts import search as teacher
 
 
 def layer_widths(values) -> Tuple[int, ...]:
@@ -83,13 +83,6 @@ class TrainConfig:
     # 0: from scratch (the paper). N > 0: N scripted demonstrations in the run's action
     # space, for behaviour cloning and DAPG's augmented gradient (our extension).
     demo_episodes: int = 0
-    # DAgger after the cloning: each round runs dagger_episodes with the cloned policy,
-    # has the scripted policy label the states it visits, and clones all data again.
-    dagger_rounds: int = 0
-    dagger_episodes: int = 30
-    # The clone explores as NPG will (samples at init_log_std), so it learns to
-    # recover from the states that noise leads to (DART, Laskey et al. 2017).
-    dagger_noise: bool = True
     # The observation `time_fraction` (steps / time_limit), off in the paper. The
     # scripted plan is timed by its step counter: a clone of it needs the time.
     observe_time: bool = False
@@ -99,18 +92,16 @@ class TrainConfig:
     # The physics scene (RelocateConfig.physics): `fast`, or DAPG's `dapg`. Runs saved
     # before the field existed ran in `dapg` and load as such (training.config_from_dict).
     physics: str = "fast"
-    # The scripted plan that labels demonstrations and DAgger rounds: `default`, or
-    # one chosen by trial per run: `selected`, `compensated`, `reranked` (its finalists
-    # replayed on more episodes), `turned` (reranked, its trials also turning the hand
-    # level), or per episode among the compensated finalists,
-    # `lookahead` or `binned` (agents/npg/teacher.py).
+    # The scripted plan of the demonstrations and of a residual policy: `default`, or
+    # `search`, chosen by trial on the run's own tuning episodes (experts/search.py).
     teacher: str = "default"
     # The policy's action is added to the teacher's plan's (tasks/residual.py), and
     # the policy starts at zero (its last layer zeroed): it starts as the teacher, and
     # NPG improves the teacher, not its clone. Without demonstrations.
     residual: bool = False
     # The last stage: the final policy scored at this horizon (0: no such stage), with
-    # the residual's plan re-grasping up to final_retries times (RelocatePlan.retries),
+    # a residual's plan re-grasping up to final_retries times (RelocatePlan.retries; a
+    # policy acting alone has no plan to re-grasp),
     # on final_episodes seeded episodes of their own. Why: the paper scores at 1000
     # steps, and a plan that may try again after a grasp that does not lift needs that
     # time; training stays at time_limit, where NPG's samples are cheap.
@@ -124,33 +115,24 @@ class TrainConfig:
                      "eval_every", "eval_episodes", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
-        if self.demo_episodes < 0 or self.dagger_rounds < 0 or self.dagger_episodes < 1:
-            raise ValueError("demo_episodes and dagger_rounds must be >= 0 and "
-                             "dagger_episodes >= 1, got "
-                             f"{self.demo_episodes}, {self.dagger_rounds}, {self.dagger_episodes}")
+        if self.demo_episodes < 0:
+            raise ValueError(f"demo_episodes must be >= 0, got {self.demo_episodes}")
         if self.clock_steps < 0:
             raise ValueError(f"clock_steps must be >= 0 (0: time_limit), got {self.clock_steps}")
         from synergy_suite.tasks import relocate  # physics side, only for its names
         relocate.check_contact_cone(self.contact_cone)
         from synergy_suite.tasks import physics
         physics.get(self.physics)
-        if self.dagger_rounds and not self.demo_episodes:
-            raise ValueError("dagger_rounds needs demo_episodes > 0: DAgger refines a clone "
-                             "of the demonstrations")
         teacher.check_name(self.teacher)
-        if self.residual and (self.demo_episodes or self.teacher == "lookahead"):
+        if self.residual and self.demo_episodes:
             raise ValueError(
                 "a residual policy starts as its teacher: it takes no demonstrations "
-                "(they would teach it the residual zero) and a teacher that follows one "
-                f"plan through an episode (not lookahead); got demo_episodes="
-                f"{self.demo_episodes}, teacher={self.teacher!r}")
+                f"(they would teach it the residual zero); got demo_episodes="
+                f"{self.demo_episodes}")
         if self.final_time_limit < 0 or self.final_retries < 0 or self.final_episodes < 1:
             raise ValueError("final_time_limit and final_retries must be >= 0 and "
                              f"final_episodes >= 1, got {self.final_time_limit}, "
                              f"{self.final_retries}, {self.final_episodes}")
-        if self.final_retries and not (self.residual and self.final_time_limit):
-            raise ValueError("final_retries re-grasps the residual's plan at the final "
-                             "evaluation: it needs residual=True and final_time_limit > 0")
         if self.executor not in ("local", "process", "ray"):
             raise ValueError(f"executor must be local, process or ray, got {self.executor!r}")
 
@@ -169,9 +151,9 @@ class TrainConfig:
 # differs between objects by trial (the teacher's plan, on its own seeds).
 RECIPES = {
     # The default: a residual policy (it starts as its teacher and NPG corrects it) on
-    # the plan the `turned` teacher chooses by trial, in elliptic friction cones,
+    # the plan the teacher search chooses by trial, in elliptic friction cones,
     # trained at DAPG's 200 steps and scored at the paper's 1000 with 6 re-grasps.
-    "residual": dict(teacher="turned", residual=True, observe_time=True,
+    "residual": dict(teacher="search", residual=True, observe_time=True,
                      contact_cone="elliptic", iterations=50, episodes_per_iteration=40,
                      time_limit=200, eval_every=25, final_time_limit=1000,
                      final_retries=6, npg=dict(init_log_std=-3.5, min_log_std=-4.0)),
@@ -181,7 +163,7 @@ RECIPES = {
     "paper": dict(iterations=5000, episodes_per_iteration=200, time_limit=1000),
     # DAPG: behaviour cloning on scripted demonstrations, then NPG with their
     # augmented gradient.
-    "dapg": dict(demo_episodes=100, iterations=1000, episodes_per_iteration=80,
+    "dapg": dict(demo_episodes=100, teacher="search", iterations=1000, episodes_per_iteration=80,
                  time_limit=200, npg=dict(init_log_std=-1.0)),
 }
 DEFAULT_RECIPE = "residual"

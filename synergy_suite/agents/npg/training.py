@@ -30,7 +30,7 @@ CHECKPOINT_NAME = "checkpoint.pkl"
 START_NAME = "start.json"  # a residual run's policy before NPG (its teacher), scored
 FINAL_NAME = "final.json"  # the final evaluation (TrainConfig.final_time_limit)
 _EVAL_SALT = 7_919  # separates evaluation seeds from training seeds
-_FINAL_SALT = 104_729  # the final evaluation's episodes: neither training's nor the teacher's
+_FINAL_SALT = 130_363  # the final evaluation's episodes: neither training's nor the teacher's
 _FINAL_CHUNK = 10  # episodes between two updates of the final evaluation's progress bar
 
 
@@ -83,6 +83,13 @@ def final_env_factory(env_factory, config: TrainConfig):
         factory = dataclasses.replace(factory, base_plan=dataclasses.replace(
             factory.base_plan, retries=config.final_retries))
     return factory
+
+
+def zero_residual(snapshot):
+    """The policy snapshot whose mean action is zero: a residual run's plan alone."""
+    weights = [(np.asarray(w), np.asarray(b)) for w, b in snapshot["weights"]]
+    w, b = weights[-1]
+    return dict(snapshot, weights=weights[:-1] + [(np.zeros_like(w), np.zeros_like(b))])
 
 
 def evaluate_snapshot(executor, snapshot, config: TrainConfig, iteration: int):
@@ -144,18 +151,17 @@ class TrainingLoop:
 
     def _use_demonstrations(self, env, warm_start: bool):
         """Scripted demonstrations (collected once, kept in the workdir): behaviour
-        cloning and DAgger rounds on a fresh run, the augmented gradient on every run."""
-        from synergy_suite.agents.npg import demonstrations, teacher
+        cloning on a fresh run, DAPG's augmented gradient on every run."""
+        from synergy_suite.agents.npg import demonstrations
+        from synergy_suite.experts import search
         config = self._config
         try:
-            plan = teacher.make_plan(self._workdir, env, config.teacher, config.seed,
-                                     progress=self._progress)
-            # A lookahead teacher simulates its candidates in an environment of its own.
-            simulator = self._env_factory() if config.teacher == "lookahead" else None
+            plan = builder.teacher_plan(config, self._env_factory, self._workdir,
+                                        self._progress)
             demos = demonstrations.load_or_collect(
                 self._workdir, env, config.demo_episodes, config.seed, self._obs_dim,
-                self._action_dim, progress=self._progress, plan=plan, simulator=simulator)
-        except (demonstrations.DemonstrationError, teacher.TeacherError) as e:
+                self._action_dim, progress=self._progress, plan=plan)
+        except (demonstrations.DemonstrationError, search.TeacherError) as e:
             raise CheckpointError(str(e)) from e
         self._learner.set_demonstrations(demos.observations, demos.actions)
         if not warm_start:
@@ -164,35 +170,14 @@ class TrainingLoop:
         summary = dict(episodes=demos.episodes, steps=len(demos.observations),
                        demo_success_rate=demos.success_rate,
                        demo_mean_return=float(np.mean(demos.episode_returns)), **fit)
-        simulated = int(np.sum(demos.simulated_steps))
-        logging.info("behaviour cloning on %d demonstrations (%.0f %% successful): %s",
-                     demos.episodes, 100 * demos.success_rate, fit)
-        # DAgger: the clone acts, the scripted policy labels. A crash here redoes the
-        # rounds identically (no checkpoint yet); the checkpoint below keeps the clone.
-        data, clone_success = demos, []
-        for round_index in range(1, config.dagger_rounds + 1):
-            visited = demonstrations.collect(
-                env, config.dagger_episodes, config.seed, progress=self._progress,
-                snapshot=self._learner.get_variables(["policy"])[0], round_index=round_index,
-                noisy=config.dagger_noise, plan=plan, simulator=simulator)
-            clone_success.append(visited.success_rate)
-            data = demonstrations.concatenate([data, visited])
-            simulated += int(np.sum(visited.simulated_steps))
-            fit = self._learner.warm_start(data.observations, data.actions)
-            logging.info("DAgger round %d: the clone succeeded in %.0f %% of %d episodes; "
-                         "refit on %d steps: %s", round_index, 100 * visited.success_rate,
-                         visited.episodes, len(data.observations), fit)
-        if simulated:  # env steps of the lookahead teacher's simulations
-            summary["teacher_simulated_steps"] = simulated
-        if config.dagger_rounds:
-            summary.update(dagger_clone_success_rates=clone_success,
-                           dagger_steps=len(data.observations), dagger_final_fit=fit)
+        self._say(f"behaviour cloning on {demos.episodes} demonstrations "
+                  f"({100 * demos.success_rate:.0f} % successful)")
         # The clone NPG starts from, evaluated as the final policy will be (iteration 0's
         # seeds): what imitation alone achieves, so the NPG phase's share is visible.
         summary["clone_eval_success_rate"], summary["clone_eval_return"] = evaluate_snapshot(
             self._executor, self._learner.get_variables(["policy"])[0], config, 0)
-        logging.info("the clone NPG starts from: %.0f %% success on %d evaluation episodes",
-                     100 * summary["clone_eval_success_rate"], config.eval_episodes)
+        self._say(f"the clone NPG starts from: {100 * summary['clone_eval_success_rate']:.0f}"
+                  f" % success on {config.eval_episodes} evaluation episodes")
         atomic_write(os.path.join(self._workdir, "demonstrations.json"),
                      json.dumps(summary, indent=1).encode())
         self.checkpoint()
@@ -317,30 +302,38 @@ class TrainingLoop:
                 return saved
         factory = final_env_factory(self._env_factory, config)
         seeds = acting.episode_seeds(config.seed + _FINAL_SALT, 0, config.final_episodes)
-        snapshot = self._learner.get_variables(["policy"])[0]
         start = time.perf_counter()
-        episodes = []
+        policy = self._learner.get_variables(["policy"])[0]
+        result = dict(iteration=self._iteration, time_limit=config.final_time_limit,
+                      retries=config.final_retries)
+        # A residual's plan alone (the zero residual) on the same episodes: its share.
+        scored = [("", policy)] + ([("plan_", zero_residual(policy))] if config.residual
+                                   else [])
         executor = executors_lib.make(config.executor, factory, config.num_actors,
                                       config.ray_address)
         try:
-            with tqdm(total=len(seeds), desc=f"final evaluation at {config.final_time_limit}"
-                      " steps", unit="episode", disable=not self._progress,
-                      dynamic_ncols=True) as bar:
-                for i in range(0, len(seeds), _FINAL_CHUNK):
-                    chunk = seeds[i:i + _FINAL_CHUNK]
-                    episodes += executor.collect(snapshot, chunk, deterministic=True)
-                    bar.update(len(chunk))
-                    bar.set_postfix(success=f"{100 * np.mean([e.success for e in episodes]):.0f}%")
+            for prefix, snapshot in scored:
+                episodes = []
+                label = "the plan alone" if prefix else "the policy"
+                with tqdm(total=len(seeds), desc=f"final evaluation, {label}, at "
+                          f"{config.final_time_limit} steps", unit="episode",
+                          disable=not self._progress, dynamic_ncols=True) as bar:
+                    for i in range(0, len(seeds), _FINAL_CHUNK):
+                        chunk = seeds[i:i + _FINAL_CHUNK]
+                        episodes += executor.collect(snapshot, chunk, deterministic=True)
+                        bar.update(len(chunk))
+                        bar.set_postfix(success=f"{100 * np.mean([e.success for e in episodes]):.0f}%")
+                result.update({
+                    f"{prefix}success_rate": float(np.mean([e.success for e in episodes])),
+                    f"{prefix}mean_return": float(np.mean([e.episode_return for e in episodes])),
+                    f"{prefix}env_steps": int(sum(e.length for e in episodes))})
         except BaseException:  # interrupted: stop its actors at once
             executor.close(terminate=True)
             raise
         executor.close()
-        result = dict(iteration=self._iteration, time_limit=config.final_time_limit,
-                      retries=config.final_retries, episodes=len(episodes),
-                      success_rate=float(np.mean([e.success for e in episodes])),
-                      mean_return=float(np.mean([e.episode_return for e in episodes])),
-                      env_steps=int(sum(e.length for e in episodes)),
-                      wall_seconds=time.perf_counter() - start)
+        from synergy_suite import versions
+        result.update(episodes=len(seeds), wall_seconds=time.perf_counter() - start,
+                      versions=versions.report())
         atomic_write(path, json.dumps(result, indent=1).encode())
         return result
 

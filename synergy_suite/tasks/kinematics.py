@@ -1,4 +1,4 @@
-"""A scripted top grasp: place the palm by IK, close the fingers, lift.
+"""Hand kinematics: place the palm by IK, close the fingers, lift; object yaws.
 
 The smallest physical proof that the hand can pick an object up, and the seed
 of the grasp synthesizer. Two facts of DAPG's arm servos (gain 500, bias -200)
@@ -164,3 +164,22 @@ def top_grasp_and_lift(env, grasp: TopGrasp = TopGrasp()) -> float:
     for _ in range(grasp.hold_steps):
         step(env, lifting)
     return float(task.prop.get_pose(physics)[0][2] - start[2])
+
+
+def object_yaw(quaternion) -> float:
+    """The yaw (rad, in [-pi, pi]) of a body's x axis about the vertical."""
+    rotation = np.empty(9)
+    mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
+    return float(np.arctan2(rotation[3], rotation[0]))
+
+
+def fold_yaw(yaw):
+    """A yaw (rad) folded to [-pi/2, pi/2): an object turned by pi lies the same way
+    across the fingers."""
+    return (np.asarray(yaw, np.float64) + np.pi / 2) % np.pi - np.pi / 2
+
+
+def grasp_yaw(quaternion) -> float:
+    """The hand yaw (rad, in [-pi/2, pi/2)) that lays the object across the fingers
+    as the grasp data hold it: object yaw 0 or pi relative to the hand."""
+    return float(fold_yaw(object_yaw(quaternion)))

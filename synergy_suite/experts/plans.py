@@ -23,7 +23,8 @@ from typing import Optional, Tuple
 import mujoco
 import numpy as np
 
-from synergy_suite.tasks import adroit, scripted
+from synergy_suite.tasks import adroit, kinematics
+from synergy_suite.tasks.kinematics import grasp_yaw
 from synergy_suite.tasks.action_spaces import ARM_AND_WRIST
 
 
@@ -60,11 +61,6 @@ class RelocatePlan:
     gravity_compensation: bool = False
     # m the palm aims below the grasp centre when it comes down (thin objects).
     grasp_depth: float = 0.0
-    # Grasp-aligned plans: the set-back (m) at a quarter turn; it moves linearly from
-    # set_back at no turn to this as the hand must turn further. Why: a flashlight lying
-    # along the fingers (turn 60-90 degrees) is lifted far more often with the palm aimed
-    # past its centre, one lying across them far less (results/plan_probes). None: set_back.
-    turned_set_back: Optional[float] = None
     # Re-grasps: if the object has not risen by lift_height (m) lift_check steps after
     # carry_at, the hand opens and the plan starts again from the object's current pose,
     # up to `retries` times. Why: about half the teachers' failures on the camera, hammer
@@ -104,20 +100,10 @@ class RelocatePlan:
         if self.retries < 0 or self.lift_check < 1 or not self.lift_height > 0:
             raise ValueError("retries must be >= 0, lift_check >= 1 and lift_height > 0; got "
                              f"{self.retries}, {self.lift_check}, {self.lift_height}")
-        if self.turned_set_back is not None and not self.align_yaw:
-            raise ValueError("turned_set_back sets the set-back by the hand's turn: it needs "
-                             "a grasp-aligned plan (align_yaw=True)")
         for name in ("wrist_turn", "level_turn", "world_set_back"):
             if getattr(self, name) and not self.align_yaw:
                 raise ValueError(f"{name} turns the hand to the object's yaw: it needs a "
                                  "grasp-aligned plan (align_yaw=True)")
-
-    def set_back_at(self, turn: float) -> float:
-        """The set-back (m) for a hand turn of `turn` rad (its size, up to a quarter turn)."""
-        if self.turned_set_back is None:
-            return self.set_back
-        fraction = min(abs(turn), np.pi / 2) / (np.pi / 2)
-        return self.set_back + fraction * (self.turned_set_back - self.set_back)
 
     @classmethod
     def grasp_aligned(cls, object_name: str, **overrides) -> "RelocatePlan":
@@ -131,25 +117,6 @@ class RelocatePlan:
 def grasp_synergy_size(action_space) -> int:
     """How many synergy coordinates a grasp has in this space (synergy_closure: not c)."""
     return action_space.synergy_size - (action_space.name == "synergy_closure")
-
-
-def object_yaw(quaternion) -> float:
-    """The yaw (rad, in [-pi, pi]) of a body's x axis about the vertical."""
-    rotation = np.empty(9)
-    mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
-    return float(np.arctan2(rotation[3], rotation[0]))
-
-
-def fold_yaw(yaw):
-    """A yaw (rad) folded to [-pi/2, pi/2): an object turned by pi lies the same way
-    across the fingers."""
-    return (np.asarray(yaw, np.float64) + np.pi / 2) % np.pi - np.pi / 2
-
-
-def grasp_yaw(quaternion) -> float:
-    """The hand yaw (rad, in [-pi/2, pi/2)) that lays the object across the fingers
-    as the grasp data hold it: object yaw 0 or pi relative to the hand."""
-    return float(fold_yaw(object_yaw(quaternion)))
 
 
 def most_open_synergy(action_space, grid: int = 5) -> np.ndarray:
@@ -202,7 +169,7 @@ class ScriptedRelocatePolicy:
         hand = task.hand
         self._ranges = hand.control_ranges(physics)
         self._home = hand.home_control(physics)
-        self._closed = scripted.closed_hand(self._home, self._ranges, plan.closure)
+        self._closed = kinematics.closed_hand(self._home, self._ranges, plan.closure)
         self._target = np.array(physics.bind(task.target_site).xpos)
         self._bias = np.zeros(6)
         self._goal = None
@@ -218,24 +185,24 @@ class ScriptedRelocatePolicy:
         hand = task.hand
         self._step = 0
         self._attempt_starts.append(self._episode_step)
-        self._fixed, self._placing, self._carrying = None, scripted.PLACING_JOINTS, \
+        self._fixed, self._placing, self._carrying = None, kinematics.PLACING_JOINTS, \
             adroit.ARM_JOINTS
         self._wrist_turn = self._home[6]  # WRJ1's command
         self._level_turn = None  # rad the palm turns about the vertical (level turns)
         position, quaternion = task.prop.get_pose(physics)
         rotation = np.empty(9)
         mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
-        center = position + rotation.reshape(3, 3) @ scripted.grasp_center(task.prop)
+        center = position + rotation.reshape(3, 3) @ kinematics.grasp_center(task.prop)
         center = center - [0.0, 0.0, plan.grasp_depth]
         if not plan.align_yaw:
             self._grasp_point = center + np.array([0.0, -plan.set_back, 0.0])
-            self._set_goal(scripted.solve_arm(physics, hand,
+            self._set_goal(kinematics.solve_arm(physics, hand,
                                               self._grasp_point + [0.0, 0.0, plan.hover]))
             return
         full = grasp_yaw(quaternion)
-        set_back = plan.set_back_at(full)  # by the turn the object asks for
+        set_back = plan.set_back
         if not plan.level_turn:  # the yaw stays fixed from here on; the others place and carry
-            self._placing = tuple(j for j in scripted.PLACING_JOINTS if j != "ARRy")
+            self._placing = tuple(j for j in kinematics.PLACING_JOINTS if j != "ARRy")
             self._carrying = tuple(j for j in adroit.ARM_JOINTS if j != "ARRy")
         for fraction in np.linspace(1.0, 0.0, plan.yaw_steps + 1):
             turn = fraction * full
@@ -253,7 +220,7 @@ class ScriptedRelocatePolicy:
                 [np.sin(behind), -np.cos(behind), 0.0])
             hover = self._grasp_point + [0.0, 0.0, plan.hover]
             q = self._solve(hover, self._placing)
-            if scripted.reach_error(physics, hand, q, hover, wrist) < plan.reach_tolerance:
+            if kinematics.reach_error(physics, hand, q, hover, wrist) < plan.reach_tolerance:
                 break
         self._set_goal(q)
 
@@ -266,16 +233,16 @@ class ScriptedRelocatePolicy:
             mujoco.mju_mulQuat(palm_quat, np.array(
                 [np.cos(self._level_turn / 2), 0.0, 0.0, np.sin(self._level_turn / 2)]),
                 self._unturned_palm(target, joints))
-        return scripted.solve_arm(physics, hand, target, joints, self._fixed, palm_quat)
+        return kinematics.solve_arm(physics, hand, target, joints, self._fixed, palm_quat)
 
     def _unturned_palm(self, target, joints) -> np.ndarray:
         """The palm's orientation at `target` with no turn and no roll (ARRy, ARRz and
         WRJ1 at home): what a level turn turns about the vertical."""
         physics, hand = self._env.physics, self._env.task.hand
         home = {"ARRy": 0.0, "ARRz": 0.0, "WRJ1": self._home[6]}
-        q = scripted.solve_arm(physics, hand, target, tuple(j for j in joints if j not in home),
+        q = kinematics.solve_arm(physics, hand, target, tuple(j for j in joints if j not in home),
                                home)
-        return scripted.palm_quaternion(physics, hand, q, {"WRJ1": self._home[6]})
+        return kinematics.palm_quaternion(physics, hand, q, {"WRJ1": self._home[6]})
 
     @property
     def attempt_starts(self) -> Tuple[int, ...]:
@@ -292,7 +259,7 @@ class ScriptedRelocatePolicy:
     def _set_goal(self, q, restart_ramp=True):
         if restart_ramp:
             previous = q if self._goal is None else self._goal
-            self._ramp_from = previous / scripted.SERVO_RATIO
+            self._ramp_from = previous / kinematics.SERVO_RATIO
             self._ramp_start = self._step
         self._goal = q
 
@@ -316,7 +283,7 @@ class ScriptedRelocatePolicy:
             self._set_goal(self._solve(self._target + offset, self._carrying),
                            restart_ramp=k == plan.carry_at)
         ramp = min(1.0, (k - self._ramp_start + 1) / plan.ramp_steps)
-        feed_forward = self._ramp_from + ramp * (self._goal / scripted.SERVO_RATIO
+        feed_forward = self._ramp_from + ramp * (self._goal / kinematics.SERVO_RATIO
                                                  - self._ramp_from)
         if ramp >= 1.0:
             self._bias += plan.integral_gain * (

@@ -5,12 +5,12 @@ import pytest
 
 from synergy_suite import tasks
 from synergy_suite.agents.npg import acting
-from synergy_suite.tasks import experts, residual, scripted_policy
+from synergy_suite.experts import plans, residual
 
 _STEPS = 60  # past the plan's descent (45), into the closing fingers
 
 
-def _pair(name, space="synergy", plan=scripted_policy.RelocatePlan()):
+def _pair(name, space="synergy", plan=plans.RelocatePlan()):
     """A plain environment and a residual one on `plan`, seeded alike."""
     plain = tasks.load(name, time_limit=_STEPS, action_space=space)
     wrapped = residual.ResidualEnvironment(
@@ -23,7 +23,7 @@ def _pair(name, space="synergy", plan=scripted_policy.RelocatePlan()):
 @pytest.mark.parametrize("name", tasks.ALL)
 def test_a_zero_residual_is_the_plan_step_for_step(name):
     plain, wrapped = _pair(name)
-    expert = experts.make_expert(plain, scripted_policy.RelocatePlan())
+    expert = plans.ScriptedRelocatePolicy(plain, plans.RelocatePlan())
     a, b = plain.reset(), wrapped.reset()
     steps = 0
     spec = plain.action_spec()
@@ -79,7 +79,7 @@ def test_bad_residuals_are_refused_and_change_nothing():
 def test_the_plan_restarts_with_every_episode_and_needs_a_reset():
     env = residual.ResidualEnvironment(
         tasks.load("relocate_apple", time_limit=5, action_space="synergy"),
-        scripted_policy.RelocatePlan())
+        plans.RelocatePlan())
     with pytest.raises(RuntimeError, match="reset"):
         env.base_action
     acting.seed_environment(env, 3)

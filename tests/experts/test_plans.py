@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 
 from synergy_suite import evaluation, tasks
-from synergy_suite.tasks import adroit, scripted, scripted_policy
+from synergy_suite.experts import plans
+from synergy_suite.tasks import adroit, kinematics
 
 
 def _evaluate(space, episodes, seed=0, name="relocate_apple"):
     env = tasks.load(name, seed=seed, action_space=space)
-    policy = scripted_policy.ScriptedRelocatePolicy(env)
+    policy = plans.ScriptedRelocatePolicy(env)
     return evaluation.evaluate(env, policy, episodes, progress=False)
 
 
@@ -41,7 +42,7 @@ def test_most_open_synergy_is_more_open_than_the_centre(space):
         return np.sum(np.abs(action_space.finger_targets(synergy)
                              - action_space.open_fingers) / width)
 
-    best = scripted_policy.most_open_synergy(action_space, grid=3)
+    best = plans.most_open_synergy(action_space, grid=3)
     assert best.shape == (action_space.synergy_size,)
     assert set(np.unique(best)) <= {-1.0, 0.0, 1.0}
     assert flexion(best) < flexion(np.zeros(action_space.synergy_size))
@@ -49,20 +50,20 @@ def test_most_open_synergy_is_more_open_than_the_centre(space):
 
 def test_plan_rejects_phases_out_of_order():
     with pytest.raises(ValueError, match="descend_at < close_at < carry_at"):
-        scripted_policy.RelocatePlan(close_at=30, descend_at=45)
+        plans.RelocatePlan(close_at=30, descend_at=45)
 
 
 @pytest.mark.parametrize("fields", [dict(retries=-1), dict(lift_check=0),
                                     dict(lift_height=0.0)])
 def test_plan_rejects_bad_retry_settings(fields):
     with pytest.raises(ValueError, match="retries must be >= 0"):
-        scripted_policy.RelocatePlan(**fields)
+        plans.RelocatePlan(**fields)
 
 
 def _attempt_starts(plan, episodes=1, seed=0, time_limit=400):
     env = tasks.load("relocate_apple", seed=seed, action_space="joints",
                      time_limit=time_limit)
-    policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+    policy = plans.ScriptedRelocatePolicy(env, plan)
     starts, successes = [], []
     for _ in range(episodes):
         timestep = env.reset()
@@ -75,7 +76,7 @@ def _attempt_starts(plan, episodes=1, seed=0, time_limit=400):
 
 def test_a_grasp_that_never_closes_is_retried_until_the_retries_run_out():
     # closure 0: the fingers stay open, so no attempt lifts the apple.
-    plan = scripted_policy.RelocatePlan(closure=0.0, retries=2)
+    plan = plans.RelocatePlan(closure=0.0, retries=2)
     (starts,), _ = _attempt_starts(plan)
     period = plan.carry_at + plan.lift_check
     assert starts == (0, period, 2 * period)
@@ -84,7 +85,7 @@ def test_a_grasp_that_never_closes_is_retried_until_the_retries_run_out():
 
 
 def test_a_lifted_object_is_not_grasped_again():
-    starts, successes = _attempt_starts(scripted_policy.RelocatePlan(retries=3), episodes=4)
+    starts, successes = _attempt_starts(plans.RelocatePlan(retries=3), episodes=4)
     assert any(successes), starts
     for episode_starts, success in zip(starts, successes):
         if success:
@@ -94,7 +95,7 @@ def test_a_lifted_object_is_not_grasped_again():
 def _hover_error(plan, steps=30, name="relocate_apple"):
     """|goal - q| of the arm joints after hovering `steps` steps (before any contact)."""
     env = tasks.load(name, seed=1, action_space="joints")
-    policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+    policy = plans.ScriptedRelocatePolicy(env, plan)
     timestep = env.reset()
     for _ in range(steps):
         timestep = env.step(policy(timestep))
@@ -103,8 +104,8 @@ def _hover_error(plan, steps=30, name="relocate_apple"):
 
 def test_gravity_compensation_removes_the_arms_sag():
     tilt = adroit.ARM_JOINTS.index("ARRx")
-    sagging = _hover_error(scripted_policy.RelocatePlan())
-    compensated = _hover_error(scripted_policy.RelocatePlan(gravity_compensation=True))
+    sagging = _hover_error(plans.RelocatePlan())
+    compensated = _hover_error(plans.RelocatePlan(gravity_compensation=True))
     # Without it the hand hangs tilted about ARRx (measured: 0.07 rad below its goal
     # at the end of the ramp); with it the tilt is gone and no joint is worse off.
     assert sagging[tilt] > 0.03, sagging
@@ -116,63 +117,31 @@ def test_grasp_depth_lowers_only_the_grasp_point():
     points = []
     for depth in (0.0, 0.02):
         env = tasks.load("relocate_banana", seed=2, action_space="joints")  # same episode
-        policy = scripted_policy.ScriptedRelocatePolicy(
-            env, scripted_policy.RelocatePlan(grasp_depth=depth))
+        policy = plans.ScriptedRelocatePolicy(
+            env, plans.RelocatePlan(grasp_depth=depth))
         policy(env.reset())
         points.append(policy._grasp_point)
     np.testing.assert_allclose(points[0] - points[1], [0.0, 0.0, 0.02], atol=1e-12)
 
 
-def test_turned_set_back_moves_linearly_with_the_turn_and_needs_a_grasp_aligned_plan():
-    plan = scripted_policy.RelocatePlan(set_back=0.06, align_yaw=True, turned_set_back=-0.02)
-    for turn, expected in ((0.0, 0.06), (np.pi / 4, 0.02), (-np.pi / 4, 0.02),
-                           (np.pi / 2, -0.02), (2.0, -0.02)):
-        assert plan.set_back_at(turn) == pytest.approx(expected)
-    assert scripted_policy.RelocatePlan(set_back=0.06).set_back_at(1.0) == 0.06
-    with pytest.raises(ValueError, match="turned_set_back .* needs a grasp-aligned plan"):
-        scripted_policy.RelocatePlan(turned_set_back=-0.02)
-
-
-def test_turned_set_back_moves_the_grasp_point_along_the_hands_turn():
-    def grasp_point(plan, seed):
-        env = tasks.load("relocate_flashlight", seed=seed, action_space="joints")
-        policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
-        policy(env.reset())
-        turn = scripted_policy.grasp_yaw(env.task.prop.get_pose(env.physics)[1])
-        return policy._grasp_point, policy._fixed["ARRy"], turn
-
-    aligned = scripted_policy.RelocatePlan.grasp_aligned("flashlight")
-    turned = scripted_policy.RelocatePlan.grasp_aligned("flashlight", turned_set_back=-0.02)
-    def direction(yaw):  # from the grasp centre to the point the hand is set back to
-        return np.array([np.sin(yaw), -np.cos(yaw), 0.0])
-
-    for seed in range(4):  # the same episode under both plans
-        (before, yaw, turn), (after, yaw_after, _) = grasp_point(aligned, seed), grasp_point(
-            turned, seed)
-        center = before - aligned.set_back * direction(yaw)
-        np.testing.assert_allclose(after, center + turned.set_back_at(turn) * direction(
-            yaw_after), atol=1e-9)
-        assert turned.set_back_at(turn) < aligned.set_back - 0.01 * abs(turn) / (np.pi / 2)
-
-
 @pytest.mark.parametrize("field", ["wrist_turn", "level_turn", "world_set_back"])
 def test_turn_options_need_a_grasp_aligned_plan(field):
     with pytest.raises(ValueError, match=f"{field} .* needs a grasp-aligned plan"):
-        scripted_policy.RelocatePlan(**{field: True})
+        plans.RelocatePlan(**{field: True})
 
 
 def _first_plan(plan, seed, name="relocate_hammer"):
     """The policy of `plan` after planning the first attempt of episode `seed`, and the
     full turn that episode's object asks for."""
     env = tasks.load(name, seed=seed, action_space="synergy")
-    policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+    policy = plans.ScriptedRelocatePolicy(env, plan)
     policy.first_action = policy(env.reset())
-    return env, policy, scripted_policy.grasp_yaw(env.task.prop.get_pose(env.physics)[1])
+    return env, policy, kinematics.grasp_yaw(env.task.prop.get_pose(env.physics)[1])
 
 
 def _palm_axes(env, policy):
     """The palm site's rotation matrix at the policy's arm goal and wrist turn."""
-    quaternion = scripted.palm_quaternion(env.physics, env.task.hand, policy._goal,
+    quaternion = kinematics.palm_quaternion(env.physics, env.task.hand, policy._goal,
                                           {"WRJ1": policy._wrist_turn})
     rotation = np.empty(9)
     mujoco.mju_quat2Mat(rotation, quaternion)
@@ -180,7 +149,7 @@ def _palm_axes(env, policy):
 
 
 def test_wrist_turn_gives_wrj1_what_its_range_allows_and_arry_the_rest():
-    plan = scripted_policy.RelocatePlan.grasp_aligned("hammer", wrist_turn=True)
+    plan = plans.RelocatePlan.grasp_aligned("hammer", wrist_turn=True)
     low, high = None, None
     for seed in range(6):
         env, policy, full = _first_plan(plan, seed)
@@ -201,7 +170,7 @@ def test_wrist_turn_gives_wrj1_what_its_range_allows_and_arry_the_rest():
 
 
 def test_level_turn_turns_the_palm_about_the_vertical_only_and_further_than_arry():
-    plain = scripted_policy.RelocatePlan.grasp_aligned("hammer", gravity_compensation=True)
+    plain = plans.RelocatePlan.grasp_aligned("hammer", gravity_compensation=True)
     level = dataclasses.replace(plain, level_turn=True, wrist_turn=True, world_set_back=True)
     reached = []
     for seed in range(6):  # the same episodes under both plans
@@ -225,7 +194,7 @@ def test_level_turn_turns_the_palm_about_the_vertical_only_and_further_than_arry
 
 
 def test_world_set_back_sets_the_grasp_point_straight_behind_the_object():
-    aligned = scripted_policy.RelocatePlan.grasp_aligned("hammer", level_turn=True)
+    aligned = plans.RelocatePlan.grasp_aligned("hammer", level_turn=True)
     world = dataclasses.replace(aligned, world_set_back=True)
     for seed in range(3):  # the same episode under both plans
         _, turned, _ = _first_plan(aligned, seed)
@@ -241,7 +210,7 @@ def test_a_level_turn_lifts_the_hammer_where_arry_alone_fails():
     # Measured with the hammer teacher of results/experiment_elliptic seed 1, its object
     # put 5 cm ahead with the hand's turn at -60 degrees, elliptic cones: the level
     # turn relocates it, the plain grasp-aligned plan does not.
-    plain = scripted_policy.RelocatePlan.grasp_aligned(
+    plain = plans.RelocatePlan.grasp_aligned(
         "hammer", gravity_compensation=True, grasp_depth=0.02,
         grasp_synergy=(0.0, 0.0, 0.0, 1.0))
     level = dataclasses.replace(plain, level_turn=True, wrist_turn=True,
@@ -250,7 +219,7 @@ def test_a_level_turn_lifts_the_hammer_where_arry_alone_fails():
     for plan in (plain, level):
         env = tasks.load("relocate_hammer", seed=0, action_space="synergy",
                          contact_cone="elliptic")
-        policy = scripted_policy.ScriptedRelocatePolicy(env, plan)
+        policy = plans.ScriptedRelocatePolicy(env, plan)
         timestep = env.reset()
         height = env.task.prop.get_pose(env.physics)[0][2]
         yaw = np.deg2rad(-60.0)

@@ -31,9 +31,9 @@ class ResidualEnvironment(dm_env.Environment):
     """
 
     def __init__(self, env, plan):
-        from synergy_suite.tasks import experts  # the plans live on the physics side
+        from synergy_suite.experts import plans
         self._env = env
-        self._expert = experts.make_expert(env, plan)
+        self._expert = plans.ScriptedRelocatePolicy(env, plan)
         self._plan = plan
         spec = env.action_spec()
         self._low = np.broadcast_to(spec.minimum, spec.shape).astype(np.float64)

@@ -1,4 +1,4 @@
-"""The scripted expert of a teacher's plan: one function for every kind of plan.
+"""Plan overrides: FIELD=VALUE changes to a scripted plan, checked against its fields.
 
 Plan overrides (`parse_plan_overrides`, `override_plan`) let an evaluation try one
 change to a plan, e.g. a lower hover, on the same episodes: the probe of what
@@ -10,24 +10,9 @@ import dataclasses
 import math
 from typing import Dict, Iterable, Optional, Tuple
 
-from synergy_suite.tasks import scripted_binned, scripted_lookahead, scripted_policy
+from synergy_suite.experts import plans
 
-_PLAN_FIELDS = {f.name: f for f in dataclasses.fields(scripted_policy.RelocatePlan)}
-
-
-def make_expert(env, plan=None, simulator=None):
-    """The scripted policy of `plan` on `env`: a RelocatePlan (default: its
-    defaults); a YawBinnedPlan; or a PlanSequence, which needs `simulator`."""
-    if isinstance(plan, scripted_lookahead.PlanSequence):
-        if simulator is None:
-            raise ValueError("a lookahead plan sequence needs a simulator environment")
-        return scripted_lookahead.LookaheadPolicy(env, plan, simulator)
-    if isinstance(plan, scripted_binned.YawBinnedPlan):
-        return scripted_binned.YawBinnedPolicy(env, plan)
-    if plan is not None and not isinstance(plan, scripted_policy.RelocatePlan):
-        raise TypeError(f"not a scripted plan: {type(plan).__name__}")
-    return scripted_policy.ScriptedRelocatePolicy(
-        env, scripted_policy.RelocatePlan() if plan is None else plan)
+_PLAN_FIELDS = {f.name: f for f in dataclasses.fields(plans.RelocatePlan)}
 
 
 def _is_number(value) -> bool:
@@ -79,15 +64,12 @@ def parse_plan_overrides(texts: Iterable[str]) -> Dict[str, object]:
 
 
 def override_plan(plan, overrides: Dict[str, object]):
-    """`plan` (any kind make_expert takes) with `overrides` replacing those fields of
-    every RelocatePlan in it; the plan's own checks run again (ValueError)."""
+    """`plan` (a RelocatePlan) with `overrides` replacing those fields; the plan's own
+    checks run again (ValueError)."""
     if not overrides:
         return plan
-    if isinstance(plan, scripted_policy.RelocatePlan):
+    if isinstance(plan, plans.RelocatePlan):
         return dataclasses.replace(plan, **overrides)
-    if isinstance(plan, (scripted_binned.YawBinnedPlan, scripted_lookahead.PlanSequence)):
-        return dataclasses.replace(plan, plans=tuple(
-            dataclasses.replace(p, **overrides) for p in plan.plans))
     raise TypeError(f"not a scripted plan: {type(plan).__name__}")
 
 

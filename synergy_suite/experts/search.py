@@ -1,0 +1,245 @@
+"""The teacher search: the scripted plan of a run, chosen by trial on tuning episodes.
+
+Why a search: one fixed plan teaches each object and action space only as well as
+that plan can act there; its z = 0 grasp holds the camera, hammer and flashlight
+in no episode. So every run chooses, by code and within one fixed budget, what
+the hand-tuned results once chose per object:
+- geometry: the default plan; the grasp-aligned one (hand turned to the object's
+  yaw, set back as in the grasp data); that one turned level (the palm turned
+  about the vertical with the wrist's help, set back along the world's -y) and
+  the same `level_near` m nearer; in the spaces that cannot open the hand
+  (synergy, pca) each also with the wrist raised while approaching; each also
+  aiming `grasp_depths` below the grasp centre;
+- in the synergy spaces, the grasp synergy the fingers close to (a grid of
+  `levels` per coordinate);
+- at the scoring horizon, the closing schedule and the re-grasps.
+Rounds, each on fresh episodes, the arm always feeding its gravity forward:
+1. screen: every candidate runs `screen_episodes` at the training horizon;
+2. semifinal: the `semifinalists` best run `semifinal_episodes` more, ranked on all;
+3. final: the `finalists` best run `final_episodes` more;
+4. horizon: every finalist with every closing duration runs `horizon_episodes` at
+   the run's scoring horizon with its re-grasps (TrainConfig.final_time_limit and
+   final_retries); the most successful (then the highest mean return) teaches.
+   Why: the paper scores at 1000 steps, where a plan may try again, and which plan
+   gains most from that is not the 200-step winner.
+Every episode is seeded from the run's seed with a salt of its own (tuning
+episodes: never the training or evaluation ones), so the choice is deterministic;
+it is kept in the workdir (`teacher.json`) with the env steps it cost.
+"""
+
+import dataclasses
+import itertools
+import json
+import os
+from typing import Dict, List, Optional, Sequence, Tuple
+
+from tqdm import tqdm
+
+from synergy_suite.fileio import atomic_write
+from synergy_suite.tasks import seeding
+
+TEACHERS = ("default", "search")
+HELP = ("Scripted plan of the demonstrations and of a residual policy: default (one "
+        "fixed plan), or search (chosen by trial on the run's own tuning episodes: "
+        "geometry, grasp synergy, closing schedule at the scoring horizon; "
+        "experts/search.py).")
+FILE_NAME = "teacher.json"
+_SELECTION_SALT = 7_331  # tuning episodes differ from demonstrations, training, evaluation
+
+
+class TeacherError(ValueError):
+    """A teacher file in a workdir that cannot be used; names the file."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Search:
+    """The teacher search's candidates and budget (module docstring)."""
+    levels: Tuple[float, ...] = (-1.0, 0.0, 1.0)
+    approach_wrist: float = -0.5  # rad, the wrist-up geometries (synergy and pca)
+    grasp_depths: Tuple[float, ...] = (0.0, 0.02)  # m below the grasp centre
+    level_near: float = 0.02  # m nearer, the second level-turned geometry
+    screen_episodes: int = 2
+    semifinalists: int = 32
+    semifinal_episodes: int = 6
+    finalists: int = 8
+    final_episodes: int = 24
+    close_durations: Tuple[int, ...] = (20, 40)  # steps from close_at to carry_at
+    horizon_episodes: int = 24
+
+    def __post_init__(self):
+        if (len(self.levels) < 1 or self.screen_episodes < 1 or self.finalists < 1
+                or self.final_episodes < 1 or self.horizon_episodes < 1):
+            raise ValueError("a teacher search needs levels and at least one screen "
+                             "episode, finalist, final and horizon episode")
+        if self.semifinalists < 0 or (self.semifinalists and self.semifinal_episodes < 1):
+            raise ValueError("semifinalists must be >= 0, and a semifinal needs episodes; "
+                             f"got {self.semifinalists} x {self.semifinal_episodes}")
+        if not all(-1.0 <= v <= 1.0 for v in self.levels):
+            raise ValueError(f"levels must lie in [-1, 1], got {self.levels}")
+        if len(self.grasp_depths) < 1 or not all(0.0 <= d < 0.1 for d in self.grasp_depths):
+            raise ValueError(f"grasp_depths must lie in [0, 0.1) m, got {self.grasp_depths}")
+        if not 0.0 < self.level_near < 0.1:
+            raise ValueError(f"level_near must lie in (0, 0.1) m, got {self.level_near}")
+        if not self.close_durations or any(d < 1 for d in self.close_durations):
+            raise ValueError(f"close_durations must be positive, got {self.close_durations}")
+
+
+SEARCH = Search()  # the recipe's
+
+
+def check_name(name: str) -> str:
+    if name not in TEACHERS:
+        raise ValueError(f"unknown teacher {name!r}; known: {', '.join(TEACHERS)}")
+    return name
+
+
+def _score(env, plan, seeds: Sequence[int]) -> Tuple[int, float]:
+    """(successes, mean return) of the scripted plan on these episodes."""
+    from synergy_suite.experts import plans
+    policy = plans.ScriptedRelocatePolicy(env, plan)
+    successes, total = 0, 0.0
+    for seed in seeds:
+        seeding.seed_environment(env, seed)
+        timestep = env.reset()
+        while not timestep.last():
+            timestep = env.step(policy(timestep))
+            total += timestep.reward
+        successes += bool(env.task.episode_success)
+    return successes, total / len(seeds)
+
+
+def candidate_plans(env, search: Search = SEARCH) -> List[Dict]:
+    """Every (geometry, grasp synergy) the search screens, as plan keyword arguments."""
+    from synergy_suite.experts import plans
+    space = env.task.action_space
+    if space.name == "joints":
+        grid = [None]  # the scripted power grasp: nothing to choose
+    else:
+        size = plans.grasp_synergy_size(space)
+        grid = [tuple(p) for p in itertools.product(search.levels, repeat=size)]
+    arm = dict(gravity_compensation=True)
+    aligned = plans.RelocatePlan.grasp_aligned(env.task.prop.mjcf_model.model, **arm)
+    level = dataclasses.replace(aligned, level_turn=True, wrist_turn=True,
+                                world_set_back=True)
+    geometries = {
+        "default": plans.RelocatePlan(**arm), "grasp_aligned": aligned,
+        "grasp_aligned_level": level,
+        "grasp_aligned_level_near": dataclasses.replace(
+            level, set_back=max(0.0, level.set_back - search.level_near))}
+    if space.name in ("synergy", "pca"):  # no open hand: also approach with the wrist up
+        geometries.update({f"{g}_wrist_up": dataclasses.replace(
+            plan, approach_wrist=search.approach_wrist)
+            for g, plan in list(geometries.items())})
+    geometries = {f"{g}_depth{depth * 100:g}cm" if depth else g:
+                  dataclasses.replace(plan, grasp_depth=depth)
+                  for g, plan in geometries.items() for depth in search.grasp_depths}
+    return [dict(dataclasses.asdict(plan), grasp_synergy=synergy, geometry=g)
+            for g, plan in geometries.items() for synergy in grid]
+
+
+def plan_from(candidate: Dict):
+    """The RelocatePlan of a candidate (as candidate_plans or teacher.json hold it)."""
+    from synergy_suite.experts import plans
+    fields = {k: v for k, v in candidate.items() if k != "geometry"}
+    if fields.get("grasp_synergy") is not None:
+        fields["grasp_synergy"] = tuple(float(v) for v in fields["grasp_synergy"])
+    return plans.RelocatePlan(**fields)
+
+
+def _closing(candidate: Dict, duration: int) -> Dict:
+    """The candidate closing its fingers over `duration` steps from its close_at."""
+    return dict(candidate, carry_at=candidate["close_at"] + duration)
+
+
+def _ranked(scored):
+    """(successes, mean return, index) best first; ties: the candidate order."""
+    return sorted(scored, key=lambda t: (-t[0], -t[1], t[2]))
+
+
+def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
+                retries: int = 0, progress: bool = True) -> Dict[str, object]:
+    """The rounds of the module docstring on `env` (the training horizon) and
+    `horizon_env` (the same task at the scoring horizon, where plans re-grasp up to
+    `retries` times; None: no horizon round). Returns the chosen plan, every
+    finalist's scores and the env steps spent."""
+    candidates = candidate_plans(env, search)
+    rounds = [seeding.episode_seeds(seed + _SELECTION_SALT, r, n) for r, n in enumerate(
+        (search.screen_episodes, search.final_episodes, search.semifinal_episodes))]
+    screen_seeds, final_seeds, semifinal_seeds = rounds
+    time_limit = env.task.config.time_limit
+    episodes = 0
+    scored = []
+    for i, candidate in enumerate(tqdm(candidates, desc="teacher search: screen",
+                                       unit="plan", disable=not progress)):
+        scored.append((*_score(env, plan_from(candidate), screen_seeds), i))
+    episodes += len(candidates) * search.screen_episodes
+    ranked = _ranked(scored)
+    if search.semifinalists:  # more episodes for the best screened, ranked on all
+        pooled = []
+        for successes, mean_return, i in tqdm(ranked[:search.semifinalists],
+                                              desc="teacher search: semifinal",
+                                              unit="plan", disable=not progress):
+            more = _score(env, plan_from(candidates[i]), semifinal_seeds)
+            total = (mean_return * search.screen_episodes
+                     + more[1] * search.semifinal_episodes)
+            pooled.append((successes + more[0], total / (
+                search.screen_episodes + search.semifinal_episodes), i))
+        episodes += len(pooled) * search.semifinal_episodes
+        ranked = _ranked(pooled)
+    finals = []
+    for successes, mean_return, i in tqdm(ranked[:search.finalists],
+                                          desc="teacher search: final", unit="plan",
+                                          disable=not progress):
+        final = _score(env, plan_from(candidates[i]), final_seeds)
+        finals.append(dict(plan=candidates[i], screen_successes=successes,
+                           screen_return=mean_return, final_successes=final[0],
+                           final_return=final[1]))
+    episodes += len(finals) * search.final_episodes
+    env_steps = episodes * time_limit
+    best = max(finals, key=lambda f: (f["final_successes"], f["final_return"]))
+    chosen = dict(plan=best["plan"], finalists=finals, search=dataclasses.asdict(search))
+    if horizon_env is not None:
+        horizon = horizon_env.task.config.time_limit
+        horizon_seeds = seeding.episode_seeds(seed + _SELECTION_SALT, 3,
+                                              search.horizon_episodes)
+        trials = [(f, d) for f in finals for d in search.close_durations]
+        scored_at_horizon = []
+        for f, duration in tqdm(trials, desc=f"teacher search: {horizon} steps",
+                                unit="plan", disable=not progress):
+            plan = dataclasses.replace(plan_from(_closing(f["plan"], duration)),
+                                       retries=retries)
+            successes, mean_return = _score(horizon_env, plan, horizon_seeds)
+            scored_at_horizon.append(dict(plan=_closing(f["plan"], duration),
+                                          close_duration=duration, successes=successes,
+                                          mean_return=mean_return))
+        winner = max(enumerate(scored_at_horizon), key=lambda t: (
+            t[1]["successes"], t[1]["mean_return"], -t[0]))[1]
+        chosen.update(plan=winner["plan"], horizon_trials=scored_at_horizon,
+                      horizon=horizon, horizon_retries=retries)
+        episodes += len(trials) * search.horizon_episodes
+        env_steps += len(trials) * search.horizon_episodes * horizon
+    chosen.update(episodes=episodes, env_steps=env_steps)
+    return chosen
+
+
+def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool = True,
+              search: Search = SEARCH, horizon_env=None, retries: int = 0):
+    """The run's scripted plan: `default`, or the search's choice, read back from
+    `workdir` where an earlier start chose it, else searched now (and kept there)."""
+    from synergy_suite.experts import plans
+    check_name(name)
+    if name == "default":
+        return plans.RelocatePlan()
+    path = None if workdir is None else os.path.join(workdir, FILE_NAME)
+    if path is not None and os.path.exists(path):
+        try:
+            with open(path) as f:
+                return plan_from(json.load(f)["plan"])
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+            raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it "
+                               "to search again") from e
+    chosen = search_plan(env, seed, search, horizon_env, retries, progress)
+    if path is not None:
+        os.makedirs(workdir, exist_ok=True)
+        atomic_write(path, json.dumps(chosen, indent=1).encode())
+    return plan_from(chosen["plan"])

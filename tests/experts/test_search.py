@@ -1,0 +1,212 @@
+"""The teacher search: candidates, a deterministic choice by trial, the horizon round,
+teacher.json kept and refused when broken."""
+
+import dataclasses
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from synergy_suite import tasks
+from synergy_suite.agents.npg import builder, demonstrations
+from synergy_suite.agents.npg.config import TrainConfig
+from synergy_suite.experts import plans, search
+from synergy_suite.tasks import kinematics
+
+_TINY = search.Search(levels=(0.0, 1.0), grasp_depths=(0.0,), screen_episodes=1,
+                      semifinalists=0, finalists=2, final_episodes=1)
+
+
+def _env(space, name="relocate_banana", time_limit=30):
+    return tasks.load(name, time_limit=time_limit, action_space=space)
+
+
+@pytest.mark.parametrize("space,geometries,grid", [
+    ("joints", 4, 1), ("synergy", 8, 2 ** 4), ("synergy_closure", 4, 2 ** 4),
+    ("pca", 8, 2 ** 4)])
+def test_candidates_cover_the_geometries_and_the_synergy_grid(space, geometries, grid):
+    candidates = search.candidate_plans(_env(space), _TINY)
+    assert len(candidates) == geometries * grid
+    names = [c["geometry"] for c in candidates]
+    assert all(names.count(g) == grid for g in set(names)) and len(set(names)) == geometries
+    by_name = {c["geometry"]: search.plan_from(c) for c in candidates}
+    aligned = by_name["grasp_aligned"]
+    assert aligned.align_yaw and aligned.set_back == pytest.approx(0.08)  # the banana's band
+    assert not by_name["default"].align_yaw
+    assert all(p.gravity_compensation for p in by_name.values())
+    assert aligned.approach_wrist is None and by_name["default"].approach_wrist is None
+    for name, set_back in (("grasp_aligned_level", aligned.set_back),
+                           ("grasp_aligned_level_near", aligned.set_back - 0.02)):
+        assert by_name[name] == dataclasses.replace(
+            aligned, level_turn=True, wrist_turn=True, world_set_back=True,
+            set_back=pytest.approx(set_back))
+    if geometries == 8:  # no open hand in this space: the wrist comes up instead
+        assert by_name["grasp_aligned_wrist_up"].approach_wrist == _TINY.approach_wrist
+        assert by_name["grasp_aligned_wrist_up"].align_yaw
+    if space != "joints":
+        assert {c["grasp_synergy"] for c in candidates} == set(
+            itertools.product((0.0, 1.0), repeat=4))
+
+
+def test_every_depth_is_a_geometry_of_its_own():
+    deep = dataclasses.replace(_TINY, levels=(0.0,), grasp_depths=(0.0, 0.02))
+    by_name = {c["geometry"]: search.plan_from(c)
+               for c in search.candidate_plans(_env("joints"), deep)}
+    assert sorted(by_name) == sorted(f"{g}{d}" for g in (
+        "default", "grasp_aligned", "grasp_aligned_level", "grasp_aligned_level_near")
+        for d in ("", "_depth2cm"))
+    assert by_name["grasp_aligned_depth2cm"].grasp_depth == 0.02
+    assert by_name["default"].grasp_depth == 0.0
+
+
+@pytest.mark.parametrize("field,value,message", [
+    ("grasp_depths", (-0.01,), "grasp_depths"), ("level_near", 0.0, "level_near"),
+    ("semifinalists", -1, "semifinalists must be >= 0"),
+    ("close_durations", (), "close_durations"), ("close_durations", (0,), "positive"),
+    ("finalists", 0, "at least one")])
+def test_a_bad_search_is_refused(field, value, message):
+    with pytest.raises(ValueError, match=message):
+        dataclasses.replace(search.SEARCH, **{field: value})
+
+
+def test_the_search_is_deterministic_and_counts_its_steps():
+    env = _env("synergy_closure")
+    semifinal = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=2)
+    first = search.search_plan(env, seed=3, search=semifinal, progress=False)
+    assert first == search.search_plan(env, seed=3, search=semifinal, progress=False)
+    candidates = search.candidate_plans(env, semifinal)
+    assert first["plan"] in candidates
+    assert first["episodes"] == len(candidates) * 1 + 3 * 2 + 2 * 1
+    assert first["env_steps"] == first["episodes"] * 30
+    # The finalists' counts pool the screen and semifinal episodes (up to 1 + 2).
+    assert len(first["finalists"]) == 2
+    assert all(0 <= f["screen_successes"] <= 3 for f in first["finalists"])
+    best = max(first["finalists"], key=lambda f: (f["final_successes"], f["final_return"]))
+    assert best["plan"] == first["plan"] and "horizon_trials" not in first
+
+
+def test_the_horizon_round_scores_every_finalist_and_closing_at_its_horizon():
+    env, long_env = _env("joints", "relocate_apple", 40), _env("joints", "relocate_apple", 60)
+    horizon = dataclasses.replace(_TINY, close_durations=(20, 30), horizon_episodes=2)
+    chosen = search.search_plan(env, seed=1, search=horizon, horizon_env=long_env,
+                                retries=2, progress=False)
+    assert (chosen["horizon"], chosen["horizon_retries"]) == (60, 2)
+    trials = chosen["horizon_trials"]
+    assert [t["close_duration"] for t in trials] == [20, 30, 20, 30]
+    finalists = [f["plan"] for f in chosen["finalists"]]
+    for trial in trials:
+        plan = trial["plan"]
+        assert plan["carry_at"] - plan["close_at"] == trial["close_duration"]
+        assert dict(plan, carry_at=None) in [dict(f, carry_at=None) for f in finalists]
+        assert plan["retries"] == 0  # the re-grasps belong to the scoring, not the plan
+    best = max(trials, key=lambda t: (t["successes"], t["mean_return"]))
+    assert chosen["plan"] == best["plan"]
+    rest = len(search.candidate_plans(env, horizon)) + 2
+    assert chosen["episodes"] == rest + 4 * 2
+    assert chosen["env_steps"] == rest * 40 + 4 * 2 * 60
+    # Each trial is the plan with the round's re-grasps, on the round's own episodes.
+    plan = dataclasses.replace(search.plan_from(trials[1]["plan"]), retries=2)
+    seeds = search.seeding.episode_seeds(1 + search._SELECTION_SALT, 3, 2)
+    assert search._score(long_env, plan, seeds) == (trials[1]["successes"],
+                                                     pytest.approx(trials[1]["mean_return"]))
+
+
+def test_make_plan_keeps_its_choice_and_refuses_a_broken_file(tmp_path, monkeypatch):
+    env = _env("synergy")
+    plan = search.make_plan(str(tmp_path), env, "search", seed=0, progress=False,
+                            search=_TINY)
+    path = tmp_path / search.FILE_NAME
+    chosen = json.loads(path.read_text())
+    assert search.plan_from(chosen["plan"]) == plan and len(plan.grasp_synergy) == 4
+    assert chosen["episodes"] == 8 * 2 ** 4 + 2
+
+    def never(*args, **kwargs):
+        raise AssertionError("a kept choice is not made again")
+    monkeypatch.setattr(search, "search_plan", never)
+    assert search.make_plan(str(tmp_path), env, "search", seed=0) == plan
+    assert search.make_plan(str(tmp_path), env, "default", seed=0) == plans.RelocatePlan()
+    path.write_text("{broken")
+    with pytest.raises(search.TeacherError, match="not a readable teacher file"):
+        search.make_plan(str(tmp_path), env, "search", seed=0)
+    assert path.read_text() == "{broken"  # left as is
+    with pytest.raises(ValueError, match="unknown teacher 'best'"):
+        search.make_plan(str(tmp_path), env, "best", seed=0)
+    with pytest.raises(ValueError, match="unknown teacher"):
+        TrainConfig(teacher="best")
+
+
+def test_a_run_with_the_searched_teacher_demonstrates_its_plan(tmp_path):
+    from synergy_suite.agents import executors
+    from synergy_suite.agents.npg import training
+    config = TrainConfig(task="relocate_banana", action_space="synergy_closure", seed=2,
+                         iterations=1, episodes_per_iteration=2, time_limit=30,
+                         executor="local", eval_every=1, eval_episodes=1, demo_episodes=2,
+                         teacher="search")
+    factory = builder.make_env_factory(config)
+    candidate = [c for c in search.candidate_plans(factory(), _TINY)
+                 if c["geometry"] == "grasp_aligned"][-1]  # z = (1, 1, 1, 1)
+    (tmp_path / search.FILE_NAME).write_text(json.dumps({"plan": candidate}))
+    training.TrainingLoop(config, str(tmp_path), factory, executors.LocalExecutor(factory),
+                          progress=False)
+    obs_dim, action_dim = builder.environment_shapes(factory())
+    demos = demonstrations.load(str(tmp_path / demonstrations.FILE_NAME), obs_dim,
+                                action_dim)
+    expected = demonstrations.collect(factory(), 2, seed=2, progress=False,
+                                      plan=search.plan_from(candidate))
+    default = demonstrations.collect(factory(), 2, seed=2, progress=False)
+    np.testing.assert_array_equal(demos.actions, expected.actions)
+    assert not np.allclose(demos.actions, default.actions)
+    np.testing.assert_array_equal(demos.actions[:, :4], 1.0)  # closes towards z = 1
+
+
+@pytest.mark.parametrize("yaw,expected", [(0.3, 0.3), (np.pi - 0.2, -0.2),
+                                          (np.pi / 2 + 0.1, -np.pi / 2 + 0.1),
+                                          (-2.0, np.pi - 2.0)])
+def test_grasp_yaw_lays_the_object_across_the_fingers(yaw, expected):
+    quaternion = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    assert kinematics.grasp_yaw(quaternion) == pytest.approx(expected)
+
+
+def test_the_aligned_plan_turns_the_hand_to_the_object():
+    env = _env("joints", time_limit=60)
+    plan = plans.RelocatePlan.grasp_aligned("banana")
+    policy = plans.ScriptedRelocatePolicy(env, plan)
+    arry = list(env.task.hand.arm_joints).index(
+        next(j for j in env.task.hand.arm_joints if j.name == "ARRy"))
+    turned = 0
+    for episode in range(4):
+        timestep = env.reset()
+        wanted = kinematics.grasp_yaw(env.task.prop.get_pose(env.physics)[1])
+        while not timestep.last():
+            timestep = env.step(policy(timestep))
+        yaw = env.physics.bind(env.task.hand.arm_joints).qpos[arry]
+        # The hand turns the object's way, at most as far as it must.
+        assert np.sign(yaw) == np.sign(wanted) or abs(yaw) < 0.02
+        assert abs(yaw) <= abs(wanted) + 0.05
+        turned += abs(yaw) > 0.1
+    assert turned >= 1
+
+
+def test_the_wrist_is_raised_while_approaching_and_home_once_closed():
+    env = _env("synergy", time_limit=100)
+    plan = plans.RelocatePlan(approach_wrist=-0.5)
+    policy, home = plans.ScriptedRelocatePolicy(env, plan), None
+    timestep, commands = env.reset(), []
+    home = env.task.hand.home_control(env.physics)[7]
+    while not timestep.last():
+        action = policy(timestep)
+        commands.append(env.task.action_space.to_control(action)[7])  # WRJ0
+        timestep = env.step(action)
+    assert commands[0] == pytest.approx(-0.5) and commands[plan.close_at - 1] == (
+        pytest.approx(-0.5))
+    assert commands[plan.carry_at] == pytest.approx(home)
+    assert np.all(np.diff(commands[plan.close_at - 1:plan.carry_at]) > 0)
+
+
+def test_a_grasp_synergy_of_the_wrong_size_is_refused():
+    env = _env("synergy_closure")
+    env.reset()
+    with pytest.raises(ValueError, match="closes to 4 synergy coordinates; the plan gives 2"):
+        plans.ScriptedRelocatePolicy(
+            env, plans.RelocatePlan(grasp_synergy=(0.0, 0.0)))
