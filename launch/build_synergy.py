@@ -44,7 +44,7 @@ _REG_TARGET = flags.DEFINE_enum(
     "regressor_target", "joint_angles", list(datasets.HAPTIC_TARGETS),
     "What R(z) and the eigengrasps learn: the grasps' held joint angles (the paper) or "
     "the finger commands that held them (the servo targets, nearly a fist: they broke the "
-    "teachers' grasps in results/finger_commands/).")
+    "teachers' grasps, docs/findings.md).")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed.")
 _EXPORT = flags.DEFINE_bool("export_pretrained", False, "Copy the z=4 bundles into "
                             "synergy_suite/models/pretrained/.")

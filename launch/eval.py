@@ -47,8 +47,9 @@ _TASK = flags.DEFINE_string("task", "relocate_flashlight",
                             f"Task name, or 'all'. Known: {', '.join(tasks.ALL)}.")
 _POLICY = flags.DEFINE_enum("policy", "random", ["random", "zero", "home", "scripted"],
                             "Policy.")
-_ACTION_SPACE = flags.DEFINE_enum("action_space", "joints", list(tasks.ACTION_SPACES),
-                                  "Action space of the task (a checkpoint brings its own).")
+_ACTION_SPACE = flags.DEFINE_enum(
+    "action_space", None, list(tasks.ACTION_SPACES), "Action space of --task: default "
+    "train.py's, synergy (joints for --policy=home). A checkpoint brings its own.")
 _EPISODES = flags.DEFINE_integer("episodes", 100, "Episodes per task.")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of the environment and the policy.")
 _TIME_LIMIT = flags.DEFINE_integer("time_limit", 200, "Control steps per episode.")
@@ -65,10 +66,15 @@ _PHYSICS = flags.DEFINE_enum(
     "physics", None, list(physics.SCENES), "The physics scene (tasks/physics.py): for "
     f"--task, default {physics.DEFAULT_SCENE}; for --checkpoint and --teacher_of runs, "
     "default the run's own, else scored in this one.")
-_VIDEO = flags.DEFINE_string("video", None, "Write the first episode(s) to this mp4 "
-                             "(offscreen: MUJOCO_GL=egl, the default, or osmesa).")
-_VIDEO_EPISODES = flags.DEFINE_integer("video_episodes", 1, "Episodes in the video.")
-_CAMERA = flags.DEFINE_string("camera", "fixed", "Camera: fixed, front or side.")
+_VIDEO = flags.DEFINE_string("video", None, "Film the first --video_episodes episodes to "
+                             "this mp4, each frame labelled with its episode's outcome, and "
+                             "write a PNG strip of key frames beside it (offscreen: "
+                             "MUJOCO_GL=egl, the default, or osmesa).")
+_VIDEO_EPISODES = flags.DEFINE_integer("video_episodes", 3, "Episodes in the video.")
+_CAMERA = flags.DEFINE_enum("camera", relocate.GRASP_CAMERA,
+                            [relocate.GRASP_CAMERA, "fixed", "front", "side"],
+                            "grasp: beside and ahead of the hand, aimed at the palm (sees "
+                            "the fingers and the object); fixed: DAPG's, behind the forearm.")
 _CHECKPOINT = flags.DEFINE_list("checkpoint", [], "NPG checkpoint.pkl files (or their "
                                 "workdirs): evaluates each one's mean policy on its task.")
 _TEACHER_OF = flags.DEFINE_list("teacher_of", [], "Training runs' workdirs: evaluates the "
@@ -281,16 +287,17 @@ def _evaluations():
             jobs.append((f"{kind}{len(jobs)}", make))
     if jobs:
         return jobs
+    space = _ACTION_SPACE.value or ("joints" if _POLICY.value == "home" else "synergy")
     for name in tasks.ALL if _TASK.value == "all" else [_TASK.value]:
         def make(name=name):
             try:
                 env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value,
-                                 action_space=_ACTION_SPACE.value,
+                                 action_space=space,
                                  contact_cone=_CONTACT_CONE.value or "pyramidal",
                                  physics=_PHYSICS.value or physics.DEFAULT_SCENE)
             except ValueError as e:  # unknown task, bad time limit: say so, no traceback
                 raise app.UsageError(str(e)) from e
-            description = f"policy={_POLICY.value}  action_space={_ACTION_SPACE.value}"
+            description = f"policy={_POLICY.value}  action_space={space}"
             if _CONTACT_CONE.value:
                 description += f"  contact_cone={_CONTACT_CONE.value}"
             if _PHYSICS.value:
@@ -305,6 +312,8 @@ def _evaluations():
 
 def main(argv):
     del argv
+    if _VIDEO_EPISODES.value < 1:
+        raise app.UsageError(f"--video_episodes must be at least 1, got {_VIDEO_EPISODES.value}")
     if _SAMPLE_LOG_STD.value is not None and not _CHECKPOINT.value:
         raise app.UsageError("--sample_log_std samples a trained policy: give --checkpoint")
     if _SAMPLE_LOG_STD.value is not None and not np.isfinite(_SAMPLE_LOG_STD.value):
@@ -332,7 +341,8 @@ def main(argv):
                                      camera=_CAMERA.value)
         print(f"{task}  {description}  {result.summary()}", flush=True)
         if video:
-            print(f"video: {video}")
+            from synergy_suite import video as video_lib
+            print(f"video: {video}, key frames: {video_lib.strip_path(video)}")
         rows.append((task, description, result))
         if _REPORT.value:
             atomic_write(_REPORT.value, (

@@ -62,22 +62,29 @@ def constant_policy(action) -> Policy:
 
 
 def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = None,
-             video_episodes: int = 1, camera: str = "fixed", width: int = 640,
+             video_episodes: int = 3, camera: str = "grasp", width: int = 640,
              height: int = 480, progress: bool = True) -> EvalResult:
-    """Runs `episodes` episodes; renders the first `video_episodes` to an mp4."""
+    """Runs `episodes` episodes. With `video_path`, films the first `video_episodes`
+    from `camera` (default: the task's grasp camera), each frame labelled with its
+    episode's outcome, and writes a PNG strip of key frames beside the mp4."""
+    from synergy_suite import video
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
+    if video_path is not None and video_episodes < 1:
+        raise ValueError(f"video_episodes must be at least 1, got {video_episodes}")
     returns, successes, goal_steps, outcomes, initial_poses = [], [], [], [], []
-    frames: List[np.ndarray] = []
+    filmed: List[List[np.ndarray]] = []
+    filmed_count = min(video_episodes, episodes) if video_path is not None else 0
     bar = tqdm(range(episodes), desc="evaluate", unit="ep", disable=not progress)
     for episode in bar:
-        record = video_path is not None and episode < video_episodes
+        record = episode < filmed_count
         timestep = env.reset()
         initial_poses.append(_planar_pose(env))
-        total = 0.0
+        total, frames, at_target = 0.0, [], []
         while True:
             if record:
                 frames.append(env.physics.render(height, width, camera_id=camera))
+                at_target.append(env.task.goal_steps)
             timestep = env.step(policy(timestep))
             total += timestep.reward
             if timestep.last():
@@ -86,10 +93,15 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
         successes.append(env.task.episode_success)
         goal_steps.append(env.task.goal_steps)
         outcomes.append(env.task.episode_outcome(env.physics))
+        if record:
+            filmed.append(video.annotate(frames, episode, filmed_count, outcomes[-1],
+                                         at_target, env.task.config.success_steps + 1))
         bar.set_postfix(success=f"{100 * np.mean(successes):.0f}%",
                         ret=f"{np.mean(returns):.1f}")
     if video_path is not None:
-        write_video(video_path, frames, fps=round(1.0 / env.control_timestep()))
+        video.write_video(video_path, [f for frames in filmed for f in frames],
+                          fps=round(1.0 / env.control_timestep()))
+        video.write_strip(video.strip_path(video_path), filmed)
     return EvalResult(np.array(returns), np.array(successes, bool), np.array(goal_steps),
                       np.array(outcomes, dtype=str), np.array(initial_poses).reshape(-1, 3))
 
@@ -220,16 +232,3 @@ def report_table(rows: Sequence[Tuple[str, str, EvalResult]]) -> str:
                      f"{100 * result.success_rate:.0f} | {result.mean_return:.1f} | "
                      + " | ".join(str(counts[o]) for o in relocate.OUTCOMES[1:]) + " |")
     return "\n".join(lines) + "\n"
-
-
-def write_video(path: str, frames, fps: int):
-    """An mp4, written atomically: no half-written files."""
-    import imageio.v2 as imageio
-
-    if not frames:
-        raise ValueError("no frames to write")
-    with atomic_output(path) as tmp:
-        with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=7,
-                                macro_block_size=8) as writer:
-            for frame in frames:
-                writer.append_data(frame)

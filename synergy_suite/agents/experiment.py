@@ -297,7 +297,7 @@ def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: i
         images = []
         for t in range(horizon):
             if t in shots:
-                images.append(env.physics.render(size, size, camera_id="fixed"))
+                images.append(env.physics.render(size, size, camera_id="grasp"))
             timestep = env.step(policy.mean(acting.flatten_observation(timestep.observation)))
             if timestep.last():
                 break

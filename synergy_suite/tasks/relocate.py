@@ -95,6 +95,10 @@ class UniformYaw:
         return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
 
 
+GRASP_CAMERA = "grasp"  # the videos' default camera
+GRASP_CAMERA_POSITION = (0.5, 0.5, 0.45)  # m, world frame: ahead of the hand, to its right
+
+
 class Relocate(composer.Task):
     """Move `prop` from a random spot on the table to a random target in the air."""
 
@@ -119,6 +123,12 @@ class Relocate(composer.Task):
         self._target = self._arena.mjcf_model.worldbody.add(
             "site", name="target", type="sphere", size=(0.03,), rgba=(0.1, 0.9, 0.1, 0.35),
             group=0)
+        # GRASP_CAMERA: from the side, slightly ahead and above, always aimed at the palm,
+        # so the fingers and the object stay in view through the grasp and the carry
+        # (the arena's `fixed` camera looks from behind the forearm).
+        self._arena.mjcf_model.worldbody.add(
+            "camera", name=GRASP_CAMERA, mode="targetbody", target=self._hand.palm_site.parent,
+            pos=GRASP_CAMERA_POSITION, fovy=50)
         self._action_space_name = action_spaces_lib.check_name(action_space)
         self._action_space_kwargs = action_space_kwargs
         self._action_space = None  # needs the compiled control ranges

@@ -27,6 +27,13 @@ def test_eval_prints_success_rate_and_return_for_every_task():
     assert [l.split()[0] for l in lines] == list(tasks.ALL)
     for line in lines:
         assert "episodes 2" in line and "policy=random" in line and "return -" in line
+        assert "action_space=synergy" in line  # train.py's default space
+
+
+def test_the_home_policy_defaults_to_joint_space():
+    result = _run("--task=relocate_apple", "--policy=home", "--episodes=1", "--time_limit=5")
+    assert result.returncode == 0, result.stderr
+    assert "action_space=joints" in result.stdout
 
 
 def test_eval_writes_a_video(tmp_path):
@@ -38,7 +45,24 @@ def test_eval_writes_a_video(tmp_path):
         frames = [frame for frame in reader]
     assert len(frames) == 12
     assert frames[0].shape == (480, 640, 3) and frames[0].std() > 10  # not blank
-    assert not [f for f in os.listdir(tmp_path) if f != "clip.mp4"]  # no temp left
+    assert sorted(os.listdir(tmp_path)) == ["clip.mp4", "clip.png"]  # no temp left
+    strip = imageio.imread(str(tmp_path / "clip.png"))
+    assert strip.shape[:2] == (240, 6 * 320)  # one episode: one row of 6 key frames
+    assert f"key frames: {tmp_path / 'clip.png'}" in result.stdout
+
+
+def test_eval_films_several_episodes_each_labelled(tmp_path):
+    video = tmp_path / "three.mp4"
+    result = _run("--task=relocate_apple", "--policy=random", "--episodes=4",
+                  "--time_limit=5", "--video_episodes=3", f"--video={video}")
+    assert result.returncode == 0, result.stderr
+    with imageio.get_reader(str(video)) as reader:
+        assert sum(1 for _ in reader) == 3 * 5
+    strip = imageio.imread(str(tmp_path / "three.png"))
+    assert strip.shape[0] == 3 * 240  # one row per filmed episode
+    bad = _run("--task=relocate_apple", "--episodes=1", "--video_episodes=0",
+               f"--video={video}")
+    assert bad.returncode == 2 and "--video_episodes must be at least 1" in bad.stderr
 
 
 def test_eval_rejects_an_unknown_task_cleanly():
