@@ -3,6 +3,7 @@
     python launch/eval.py --task=relocate_flashlight --policy=random --episodes=100
     python launch/eval.py --task=all --policy=home --episodes=10
     python launch/eval.py --task=relocate_apple --video=apple.mp4
+    python launch/eval.py --mesh=mug.stl --scale=0.001 --policy=scripted --video=mug.mp4
 
     python launch/eval.py --checkpoint=runs/relocate_apple_joints_seed0/checkpoint.pkl
     python launch/eval.py --checkpoint=runs/relocate_apple_joints_seed0 --sample_log_std=-2.5
@@ -45,6 +46,7 @@ from synergy_suite.agents.npg import acting, builder
 
 _TASK = flags.DEFINE_string("task", "relocate_flashlight",
                             f"Task name, or 'all'. Known: {', '.join(tasks.ALL)}.")
+_MESH_OBJECT = cli.define_mesh_flags()
 _POLICY = flags.DEFINE_enum("policy", "random", ["random", "zero", "home", "scripted"],
                             "Policy.")
 _ACTION_SPACE = flags.DEFINE_enum(
@@ -287,8 +289,14 @@ def _evaluations():
             jobs.append((f"{kind}{len(jobs)}", make))
     if jobs:
         return jobs
-    space = _ACTION_SPACE.value or ("joints" if _POLICY.value == "home" else "synergy")
-    for name in tasks.ALL if _TASK.value == "all" else [_TASK.value]:
+    try:
+        mesh = _MESH_OBJECT()
+    except (ValueError, tasks.MeshError) as e:
+        raise app.UsageError(str(e)) from e
+    default_space = "joints" if _POLICY.value == "home" or mesh is not None else "synergy"
+    space = _ACTION_SPACE.value or default_space
+    names = [mesh] if mesh is not None else tasks.ALL if _TASK.value == "all" else [_TASK.value]
+    for name in names:
         def make(name=name):
             try:
                 env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value,
@@ -298,6 +306,8 @@ def _evaluations():
             except ValueError as e:  # unknown task, bad time limit: say so, no traceback
                 raise app.UsageError(str(e)) from e
             description = f"policy={_POLICY.value}  action_space={space}"
+            if not isinstance(name, str):
+                description += f"  mesh={name.path}"
             if _CONTACT_CONE.value:
                 description += f"  contact_cone={_CONTACT_CONE.value}"
             if _PHYSICS.value:
@@ -305,8 +315,9 @@ def _evaluations():
             if _POLICY.value == "scripted":
                 description += (f"  scripted_plan={_SCRIPTED_PLAN.value}"
                                 f"{_plan_label(_plan_overrides())}")
-            return name, description, env, _policy(_POLICY.value, env, _SEED.value)
-        jobs.append((name, make))
+            label = name if isinstance(name, str) else name.task_name
+            return label, description, env, _policy(_POLICY.value, env, _SEED.value)
+        jobs.append((name if isinstance(name, str) else name.task_name, make))
     return jobs
 
 

@@ -5,6 +5,7 @@
     python launch/train.py --task=relocate_apple --recipe=scratch    # the paper's NPG
     python launch/train.py --task=relocate_apple --recipe=dapg       # demonstrations
     python launch/train.py --executor=ray --ray_address=auto --num_actors=64
+    python launch/train.py --mesh=mug.stl --scale=0.001 --action_space=joints
 
 The default recipe, `residual`, runs three stages: teacher search (the scripted
 plan, chosen by trial on the run's own tuning episodes), NPG on a residual policy
@@ -35,6 +36,7 @@ _RECIPE = flags.DEFINE_enum(
     "hour on 2 cores; paper: the same at the paper's 5000 x 200 x 1000 budget; dapg: "
     "behaviour cloning on scripted demonstrations, then NPG. Flags given override it.")
 _TASK = flags.DEFINE_string("task", "relocate_flashlight", f"One of {', '.join(tasks.ALL)}.")
+_MESH_OBJECT = cli.define_mesh_flags()
 _ACTION_SPACE = flags.DEFINE_enum(
     "action_space", "synergy", ["synergy", "synergy_closure", "pca", "joints"],
     "synergy: z + arm/wrist, fingers = R(z) (the paper's method); synergy_closure: plus a "
@@ -86,8 +88,15 @@ _RESIDUAL = flags.DEFINE_bool("residual", None, "The policy's action is added to
 
 
 def config_from_flags() -> config_lib.TrainConfig:
+    mesh = _MESH_OBJECT()
+    if mesh is not None and _ACTION_SPACE.value != "joints" and not _SYNERGY_DIR.value:
+        raise ValueError(
+            f"--mesh in the {_ACTION_SPACE.value} space needs a synergy bundle of the object "
+            "(--synergy_dir): the shipped ones are the six built-ins', and the command-line "
+            "grasp-data and synergy builders do not take a mesh yet; use --action_space=joints")
     return config_lib.recipe_config(
-        _RECIPE.value, task=_TASK.value, action_space=_ACTION_SPACE.value,
+        _RECIPE.value, task=_TASK.value if mesh is None else mesh.task_name, mesh=mesh,
+        action_space=_ACTION_SPACE.value,
         synergy_dir=_SYNERGY_DIR.value, seed=_SEED.value, num_actors=_NUM_ACTORS.value,
         executor=_EXECUTOR.value, ray_address=_RAY_ADDRESS.value,
         eval_episodes=_EVAL_EPISODES.value, checkpoint_every=_CHECKPOINT_EVERY.value,
@@ -125,7 +134,7 @@ def main(argv):
         config = config_from_flags()
         # Validates names and loads the synergy bundle (before any teacher trials).
         builder.make_env_factory(dataclasses.replace(config, residual=False))()
-    except (ValueError, TypeError) as e:
+    except (ValueError, TypeError, tasks.MeshError) as e:
         raise app.UsageError(str(e)) from e
     workdir = _WORKDIR.value or os.path.join(
         "runs", f"{config.task}_{config.action_space}_seed{config.seed}")

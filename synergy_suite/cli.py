@@ -41,3 +41,26 @@ def run(main):
             sys.exit(130)
 
     app.run(guarded, flags_parser=_parse_flags)
+
+
+def define_mesh_flags():
+    """--mesh, --scale, --mass, --density and --name, for a script that takes a user's
+    object; returns a function giving them as a tasks.MeshObject (None without --mesh),
+    or raising ValueError / MeshError naming the problem."""
+    mesh = flags.DEFINE_string("mesh", None, "Your own object: a mesh file (STL, OBJ, "
+                               "PLY, ...) instead of --task; the task is relocate_<name>.")
+    scale = flags.DEFINE_float("scale", 1.0, "--mesh: file units to metres (0.001: mm).")
+    mass = flags.DEFINE_float("mass", None, "--mesh: mass in kg (default: density x volume).")
+    density = flags.DEFINE_float("density", None, "--mesh: density in kg/m^3 (default 500).")
+    name = flags.DEFINE_string("name", None, "--mesh: the object's name (default: the file's).")
+
+    def mesh_object():
+        if mesh.value is None:
+            for flag in (mass, density, name):
+                if flag.value is not None:
+                    raise ValueError(f"--{flag.name} describes a --mesh; give --mesh too")
+            return None
+        from synergy_suite.tasks import mesh_object as mesh_lib
+        return mesh_lib.MeshObject.describe(mesh.value, scale=scale.value, mass=mass.value,
+                                            density=density.value, name=name.value)
+    return mesh_object

@@ -1,6 +1,7 @@
 """Relocate tasks for the ADROIT hand, registered like dm_control.manipulation.
 
     env = synergy_suite.tasks.load("relocate_flashlight", seed=0)
+    env = synergy_suite.tasks.load(MeshObject.describe("mug.stl", scale=0.001), seed=0)
 
 `ALL` lists every task name and `TAGS` maps a tag to its task names.
 """
@@ -14,6 +15,7 @@ from synergy_suite.tasks import environment, objects
 from synergy_suite.tasks.action_spaces import ACTION_SPACES
 from synergy_suite.tasks.adroit import AdroitHand
 from synergy_suite.tasks.arena import TableArena
+from synergy_suite.tasks.mesh_object import MeshObject
 from synergy_suite.tasks.props import MeshError, MeshProp
 from synergy_suite.tasks.relocate import Relocate, RelocateConfig
 
@@ -50,8 +52,15 @@ def _check_name(name):
         raise ValueError(f"unknown task {name!r}; known tasks: {', '.join(ALL)}")
 
 
-def build_task(name: str, **task_kwargs) -> Relocate:
-    """The composer task behind `name` (no environment around it)."""
+def build_task(name, **task_kwargs) -> Relocate:
+    """The composer task behind `name`, a registered task's name or a MeshObject (no
+    environment around it)."""
+    if isinstance(name, MeshObject):
+        synergy_dir = task_kwargs.pop("synergy_dir", None)
+        action_space = task_kwargs.pop("action_space", "joints")
+        return Relocate(name.make_prop(), action_space=action_space,
+                        config=RelocateConfig(**task_kwargs), object_name=name.label,
+                        synergy_dir=synergy_dir)
     _check_name(name)
     try:
         return _CONSTRUCTORS[name](**task_kwargs)
@@ -61,8 +70,8 @@ def build_task(name: str, **task_kwargs) -> Relocate:
                         f"{', '.join(fields)}") from e
 
 
-def load(name: str, seed=None, **task_kwargs) -> composer.Environment:
-    """A composer.Environment for a registered task.
+def load(name, seed=None, **task_kwargs) -> composer.Environment:
+    """A composer.Environment for a registered task, or for a MeshObject's prop.
 
     task_kwargs: `action_space` (joints, synergy, synergy_closure, pca),
     `synergy_dir` (a bundle, or a folder of `<object>_z4` bundles; default: the
@@ -72,4 +81,4 @@ def load(name: str, seed=None, **task_kwargs) -> composer.Environment:
 
 
 __all__ = ["ALL", "TAGS", "ACTION_SPACES", "AdroitHand", "TableArena", "MeshProp",
-           "MeshError", "Relocate", "RelocateConfig", "build_task", "environment", "load"]
+           "MeshError", "MeshObject", "Relocate", "RelocateConfig", "build_task", "environment", "load"]

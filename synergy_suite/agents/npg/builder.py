@@ -22,10 +22,11 @@ class TaskFactory:
     # A scripted plan (experts.plans.RelocatePlan): the policy's action is a
     # residual added to the plan's (experts/residual.py). None: the task's own actions.
     base_plan: Optional[object] = None
+    mesh: Optional[object] = None  # a tasks.MeshObject: its prop instead of `task`'s
 
     def __call__(self, seed=None):
         from synergy_suite import tasks  # imported in the worker, not at pickling
-        env = tasks.load(self.task, seed=seed, time_limit=self.time_limit,
+        env = tasks.load(self.task if self.mesh is None else self.mesh, seed=seed, time_limit=self.time_limit,
                          action_space=self.action_space,
                          synergy_dir=self.synergy_dir or None,
                          observe_time=self.observe_time,
@@ -43,7 +44,7 @@ def make_env_factory(config: TrainConfig, workdir: Optional[str] = None,
     teacher chose: read from `workdir` (teacher.json), or chosen there by trial now."""
     factory = TaskFactory(config.task, config.time_limit, config.action_space,
                           config.synergy_dir, config.observe_time, config.clock_steps,
-                          config.contact_cone, config.physics)
+                          config.contact_cone, config.physics, mesh=config.mesh)
     if not config.residual:
         return factory
     if workdir is None:

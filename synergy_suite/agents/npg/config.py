@@ -1,7 +1,7 @@
 """NPG hyper-parameters (mjrl's recipe, the paper's policy size) and presets."""
 
 import dataclasses
-from typing import Tuple
+from typing import Optional, Tuple
 
 from synergy_suite.experts import search as teacher
 
@@ -68,6 +68,9 @@ class NPGConfig:
 class TrainConfig:
     """One training run: what to train on and for how long."""
     task: str = "relocate_flashlight"
+    # A user's mesh (tasks.MeshObject, picklable: each actor builds its own prop); the
+    # task is then its `task_name`. None: `task` is a registered task.
+    mesh: Optional[object] = None
     action_space: str = "synergy"  # the paper's method; "joints" is its standard DRL
     synergy_dir: str = ""  # "" = the shipped synergy bundles
     seed: int = 0
@@ -124,6 +127,9 @@ class TrainConfig:
         from synergy_suite.tasks import physics
         physics.get(self.physics)
         teacher.check_name(self.teacher)
+        if self.mesh is not None and self.task != self.mesh.task_name:
+            raise ValueError(f"a mesh run's task is its mesh's, {self.mesh.task_name!r}; "
+                             f"got {self.task!r}")
         if self.residual and self.demo_episodes:
             raise ValueError(
                 "a residual policy starts as its teacher: it takes no demonstrations "

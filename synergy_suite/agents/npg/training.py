@@ -41,6 +41,8 @@ class CheckpointError(RuntimeError):
 def config_from_dict(d: Dict[str, Any]) -> TrainConfig:
     d = dict(d)
     d.setdefault("physics", "dapg")  # saved before scenes existed: DAPG's was the only one
+    from synergy_suite.tasks import mesh_object
+    d["mesh"] = mesh_object.from_dict(d.get("mesh"))
     npg = dict(d.pop("npg"))
     for key in ("policy_hidden", "value_hidden"):
         npg[key] = tuple(npg[key])
