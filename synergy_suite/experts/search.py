@@ -27,11 +27,14 @@ episodes: never the training or evaluation ones), so the choice is deterministic
 it is kept in the workdir (`teacher.json`) with the env steps it cost.
 """
 
+import concurrent.futures
 import dataclasses
 import itertools
 import json
+import multiprocessing
 import os
-from typing import Dict, List, Optional, Sequence, Tuple
+import signal
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from tqdm import tqdm
 
@@ -108,6 +111,62 @@ def _score(env, plan, seeds: Sequence[int]) -> Tuple[int, float]:
     return successes, total / len(seeds)
 
 
+_WORKER_ENV = None
+
+
+def _init_worker(factory):
+    global _WORKER_ENV  # one environment per worker process, built once
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C
+    _WORKER_ENV = factory()
+
+
+def _score_in_worker(candidate, seeds, retries):
+    return _score(_WORKER_ENV, dataclasses.replace(plan_from(candidate), retries=retries), seeds)
+
+
+class _Trials:
+    """Scores (candidate, seeds) jobs here on `env`, or in `workers` spawned processes
+    that each build the same task from `factory`. Each job's score depends on its plan
+    and seeds only, so the choice is the same however many workers ran it."""
+
+    def __init__(self, env, factory: Optional[Callable] = None, workers: int = 1):
+        self._env, self._pool, self._processes = env, None, []
+        if factory is not None and workers > 1:
+            self._pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                initializer=_init_worker, initargs=(factory,))
+
+    def score(self, jobs, desc: str, progress: bool, retries: int = 0):
+        """[(successes, mean return)] of each (candidate, seeds) job, in order."""
+        bar = tqdm(total=len(jobs), desc=desc, unit="plan", disable=not progress)
+        try:
+            if self._pool is None:
+                scores = []
+                for candidate, seeds in jobs:
+                    scores.append(_score(self._env, dataclasses.replace(
+                        plan_from(candidate), retries=retries), seeds))
+                    bar.update(1)
+                return scores
+            futures = [self._pool.submit(_score_in_worker, c, s, retries) for c, s in jobs]
+            self._processes = list((getattr(self._pool, "_processes", None) or {}).values())
+            for _ in concurrent.futures.as_completed(futures):
+                bar.update(1)
+            return [f.result() for f in futures]
+        finally:
+            bar.close()
+
+    def close(self, terminate: bool = False):
+        if self._pool is None:
+            return
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        self._pool.shutdown(wait=not terminate, cancel_futures=True)
+        if terminate:  # interrupted: stop the workers mid-episode
+            for process in processes:
+                process.terminate()
+            for process in processes:
+                process.join(timeout=10)
+
+
 def candidate_plans(env, search: Search = SEARCH) -> List[Dict]:
     """Every (geometry, grasp synergy) the search screens, as plan keyword arguments."""
     from synergy_suite.experts import plans
@@ -157,75 +216,85 @@ def _ranked(scored):
 
 
 def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
-                retries: int = 0, progress: bool = True) -> Dict[str, object]:
+                retries: int = 0, progress: bool = True, factory: Optional[Callable] = None,
+                horizon_factory: Optional[Callable] = None,
+                workers: int = 1) -> Dict[str, object]:
     """The rounds of the module docstring on `env` (the training horizon) and
     `horizon_env` (the same task at the scoring horizon, where plans re-grasp up to
-    `retries` times; None: no horizon round). Returns the chosen plan, every
-    finalist's scores and the env steps spent."""
+    `retries` times; None: no horizon round). With `factory` (and `horizon_factory`)
+    building those tasks, `workers` processes share each round. Returns the chosen
+    plan, every finalist's scores and the env steps spent."""
     candidates = candidate_plans(env, search)
     rounds = [seeding.episode_seeds(seed + _SELECTION_SALT, r, n) for r, n in enumerate(
         (search.screen_episodes, search.final_episodes, search.semifinal_episodes))]
     screen_seeds, final_seeds, semifinal_seeds = rounds
     time_limit = env.task.config.time_limit
     episodes = 0
-    scored = []
-    for i, candidate in enumerate(tqdm(candidates, desc="teacher search: screen",
-                                       unit="plan", disable=not progress)):
-        scored.append((*_score(env, plan_from(candidate), screen_seeds), i))
-    episodes += len(candidates) * search.screen_episodes
-    ranked = _ranked(scored)
-    if search.semifinalists:  # more episodes for the best screened, ranked on all
-        pooled = []
-        for successes, mean_return, i in tqdm(ranked[:search.semifinalists],
-                                              desc="teacher search: semifinal",
-                                              unit="plan", disable=not progress):
-            more = _score(env, plan_from(candidates[i]), semifinal_seeds)
-            total = (mean_return * search.screen_episodes
-                     + more[1] * search.semifinal_episodes)
-            pooled.append((successes + more[0], total / (
-                search.screen_episodes + search.semifinal_episodes), i))
-        episodes += len(pooled) * search.semifinal_episodes
-        ranked = _ranked(pooled)
-    finals = []
-    for successes, mean_return, i in tqdm(ranked[:search.finalists],
-                                          desc="teacher search: final", unit="plan",
-                                          disable=not progress):
-        final = _score(env, plan_from(candidates[i]), final_seeds)
-        finals.append(dict(plan=candidates[i], screen_successes=successes,
-                           screen_return=mean_return, final_successes=final[0],
-                           final_return=final[1]))
+    trials = _Trials(env, factory, workers)
+    try:
+        scores = trials.score([(c, screen_seeds) for c in candidates],
+                              "teacher search: screen", progress)
+        episodes += len(candidates) * search.screen_episodes
+        ranked = _ranked([(*score, i) for i, score in enumerate(scores)])
+        if search.semifinalists:  # more episodes for the best screened, ranked on all
+            best = ranked[:search.semifinalists]
+            more = trials.score([(candidates[i], semifinal_seeds) for _, _, i in best],
+                                "teacher search: semifinal", progress)
+            pooled = []
+            for (successes, mean_return, i), (extra, extra_return) in zip(best, more):
+                total = (mean_return * search.screen_episodes
+                         + extra_return * search.semifinal_episodes)
+                pooled.append((successes + extra, total / (
+                    search.screen_episodes + search.semifinal_episodes), i))
+            episodes += len(pooled) * search.semifinal_episodes
+            ranked = _ranked(pooled)
+        best = ranked[:search.finalists]
+        scores = trials.score([(candidates[i], final_seeds) for _, _, i in best],
+                              "teacher search: final", progress)
+    except BaseException:
+        trials.close(terminate=True)
+        raise
+    trials.close()
+    finals = [dict(plan=candidates[i], screen_successes=successes, screen_return=mean_return,
+                   final_successes=final[0], final_return=final[1])
+              for (successes, mean_return, i), final in zip(best, scores)]
     episodes += len(finals) * search.final_episodes
     env_steps = episodes * time_limit
-    best = max(finals, key=lambda f: (f["final_successes"], f["final_return"]))
-    chosen = dict(plan=best["plan"], finalists=finals, search=dataclasses.asdict(search))
+    winner = max(finals, key=lambda f: (f["final_successes"], f["final_return"]))
+    chosen = dict(plan=winner["plan"], finalists=finals, search=dataclasses.asdict(search))
     if horizon_env is not None:
         horizon = horizon_env.task.config.time_limit
         horizon_seeds = seeding.episode_seeds(seed + _SELECTION_SALT, 3,
                                               search.horizon_episodes)
-        trials = [(f, d) for f in finals for d in search.close_durations]
-        scored_at_horizon = []
-        for f, duration in tqdm(trials, desc=f"teacher search: {horizon} steps",
-                                unit="plan", disable=not progress):
-            plan = dataclasses.replace(plan_from(_closing(f["plan"], duration)),
-                                       retries=retries)
-            successes, mean_return = _score(horizon_env, plan, horizon_seeds)
-            scored_at_horizon.append(dict(plan=_closing(f["plan"], duration),
-                                          close_duration=duration, successes=successes,
-                                          mean_return=mean_return))
-        winner = max(enumerate(scored_at_horizon), key=lambda t: (
+        jobs = [(_closing(f["plan"], d), d) for f in finals for d in search.close_durations]
+        trials = _Trials(horizon_env, horizon_factory, workers)
+        try:
+            scores = trials.score([(plan, horizon_seeds) for plan, _ in jobs],
+                                  f"teacher search: {horizon} steps", progress, retries)
+        except BaseException:
+            trials.close(terminate=True)
+            raise
+        trials.close()
+        scored_at_horizon = [dict(plan=plan, close_duration=d, successes=successes,
+                                  mean_return=mean_return)
+                             for (plan, d), (successes, mean_return) in zip(jobs, scores)]
+        best_at_horizon = max(enumerate(scored_at_horizon), key=lambda t: (
             t[1]["successes"], t[1]["mean_return"], -t[0]))[1]
-        chosen.update(plan=winner["plan"], horizon_trials=scored_at_horizon,
+        chosen.update(plan=best_at_horizon["plan"], horizon_trials=scored_at_horizon,
                       horizon=horizon, horizon_retries=retries)
-        episodes += len(trials) * search.horizon_episodes
-        env_steps += len(trials) * search.horizon_episodes * horizon
+        episodes += len(jobs) * search.horizon_episodes
+        env_steps += len(jobs) * search.horizon_episodes * horizon
     chosen.update(episodes=episodes, env_steps=env_steps)
     return chosen
 
 
 def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool = True,
-              search: Search = SEARCH, horizon_env=None, retries: int = 0):
+              search: Search = SEARCH, horizon_env=None, retries: int = 0,
+              factory: Optional[Callable] = None, horizon_factory: Optional[Callable] = None,
+              workers: int = 1):
     """The run's scripted plan: `default`, or the search's choice, read back from
-    `workdir` where an earlier start chose it, else searched now (and kept there)."""
+    `workdir` where an earlier start chose it, else searched now (search_plan's
+    arguments) and kept there."""
     from synergy_suite.experts import plans
     check_name(name)
     if name == "default":
@@ -238,7 +307,8 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
             raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it "
                                "to search again") from e
-    chosen = search_plan(env, seed, search, horizon_env, retries, progress)
+    chosen = search_plan(env, seed, search, horizon_env, retries, progress, factory,
+                         horizon_factory, workers)
     if path is not None:
         os.makedirs(workdir, exist_ok=True)
         atomic_write(path, json.dumps(chosen, indent=1).encode())

@@ -197,7 +197,8 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
                            timeout=600, cwd=ROOT)
     assert first.returncode == 0, first.stderr
     assert "iteration 2, 120 NPG env steps" in first.stdout
-    assert "teacher trials" in first.stderr and "final evaluation at 40 steps" in first.stderr
+    assert "teacher search: 40 steps" in first.stderr  # its horizon round: the final one's
+    assert "final evaluation, the policy, at 40 steps" in first.stderr
     with open(workdir / "teacher.json") as f:
         assert json.load(f)["env_steps"] > 0  # the teacher search ran
     with open(workdir / training.FINAL_NAME) as f:

@@ -210,3 +210,16 @@ def test_a_grasp_synergy_of_the_wrong_size_is_refused():
     with pytest.raises(ValueError, match="closes to 4 synergy coordinates; the plan gives 2"):
         plans.ScriptedRelocatePolicy(
             env, plans.RelocatePlan(grasp_synergy=(0.0, 0.0)))
+
+
+def test_worker_processes_choose_what_one_process_chooses():
+    factory = builder.TaskFactory("relocate_apple", 30, "joints")
+    horizon_factory = dataclasses.replace(factory, time_limit=40)
+    tiny = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=1,
+                               close_durations=(20, 30), horizon_episodes=1)
+    alone = search.search_plan(factory(), 5, tiny, horizon_factory(), retries=1,
+                               progress=False)
+    shared = search.search_plan(factory(), 5, tiny, horizon_factory(), retries=1,
+                                progress=False, factory=factory,
+                                horizon_factory=horizon_factory, workers=2)
+    assert shared == alone and len(alone["horizon_trials"]) == 2 * 2

@@ -61,12 +61,15 @@ def teacher_plan(config: TrainConfig, factory: TaskFactory, workdir: Optional[st
     (final_time_limit), there too, with the re-grasps it is scored with."""
     from synergy_suite.experts import search
     plain = dataclasses.replace(factory, base_plan=None)
-    horizon_env = None
+    horizon_factory = horizon_env = None
     if config.teacher == "search" and config.final_time_limit and not os.path.exists(
             os.path.join(workdir or "", search.FILE_NAME)):
-        horizon_env = dataclasses.replace(plain, time_limit=config.final_time_limit)()
+        horizon_factory = dataclasses.replace(plain, time_limit=config.final_time_limit)
+        horizon_env = horizon_factory()
+    workers = config.num_actors if config.executor == "process" else 1  # this machine's
     return search.make_plan(workdir, plain(), config.teacher, config.seed, progress=progress,
-                            horizon_env=horizon_env, retries=config.final_retries)
+                            horizon_env=horizon_env, retries=config.final_retries,
+                            factory=plain, horizon_factory=horizon_factory, workers=workers)
 
 
 def environment_shapes(env):
