@@ -11,7 +11,7 @@ setup(
     long_description_content_type="text/markdown",
     python_requires=">=3.10",
     packages=find_packages(include=["synergy_suite", "synergy_suite.*"]),
-    package_data={"synergy_suite": ["models/pretrained/*/*"]},
+    package_data={"synergy_suite": ["models/pretrained/*/*", "agents/npg/pretrained/*/*"]},
     install_requires=[
         "absl-py>=1.4,<3",
         "coacd>=1.0.5,<2",  # convex decomposition of user meshes

@@ -3,6 +3,7 @@
     python launch/eval.py --task=relocate_flashlight --policy=random --episodes=100
     python launch/eval.py --task=all --policy=home --episodes=10
     python launch/eval.py --task=relocate_apple --video=apple.mp4
+    python launch/eval.py --pretrained --task=relocate_flashlight --video=flashlight.mp4
     python launch/eval.py --mesh=mug.stl --scale=0.001 --policy=scripted --video=mug.mp4
 
     python launch/eval.py --checkpoint=runs/relocate_apple_joints_seed0/checkpoint.pkl
@@ -37,6 +38,8 @@ import os
 
 import numpy as np
 from absl import app, flags
+
+FLAGS = flags.FLAGS
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import cli, evaluation, tasks
@@ -79,6 +82,10 @@ _CAMERA = flags.DEFINE_enum("camera", relocate.GRASP_CAMERA,
                             "the fingers and the object); fixed: DAPG's, behind the forearm.")
 _CHECKPOINT = flags.DEFINE_list("checkpoint", [], "NPG checkpoint.pkl files (or their "
                                 "workdirs): evaluates each one's mean policy on its task.")
+_PRETRAINED = flags.DEFINE_bool(
+    "pretrained", False, "Evaluate the policy shipped for --task and --action_space (default "
+    "synergy) as its run was scored: at its final horizon, its plan re-grasping as then, "
+    "on its final evaluation's episodes (so --episodes=100 gives its final.json figure).")
 _TEACHER_OF = flags.DEFINE_list("teacher_of", [], "Training runs' workdirs: evaluates the "
                                 "scripted plan each one's teacher chose (teacher.json; never "
                                 "re-chosen), on the run's task and action space.")
@@ -251,6 +258,25 @@ def _with_physics(config, scene):
     return dataclasses.replace(config, physics=scene), f"  physics={scene}"
 
 
+def _shipped_run():
+    """The folder of the policy --pretrained names, with its final horizon and re-grasps
+    as the defaults of --run_time_limit and --plan_override."""
+    from synergy_suite.agents.npg import shipped
+    if _CHECKPOINT.value or _TEACHER_OF.value or _MESH_OBJECT() is not None:
+        raise app.UsageError("--pretrained evaluates a shipped policy of --task: without "
+                             "--checkpoint, --teacher_of or --mesh")
+    try:
+        run = shipped.path_of(_TASK.value, _ACTION_SPACE.value or "synergy")
+    except ValueError as e:
+        raise app.UsageError(str(e)) from e
+    config = _run_config(run)[0]
+    if _RUN_TIME_LIMIT.value is None and config.final_time_limit:
+        FLAGS.run_time_limit = config.final_time_limit
+    if not _PLAN_OVERRIDE.value and config.residual and config.final_retries:
+        FLAGS.plan_override = [f"retries={config.final_retries}"]
+    FLAGS.checkpoint = [run]
+
+
 def _evaluations():
     """(label, make) of every evaluation asked for; make() builds (task, a description
     of the policy, env, policy)."""
@@ -323,6 +349,8 @@ def _evaluations():
 
 def main(argv):
     del argv
+    if _PRETRAINED.value:  # as if its folder were given as --checkpoint
+        _shipped_run()
     if _VIDEO_EPISODES.value < 1:
         raise app.UsageError(f"--video_episodes must be at least 1, got {_VIDEO_EPISODES.value}")
     if _SAMPLE_LOG_STD.value is not None and not _CHECKPOINT.value:
@@ -343,13 +371,17 @@ def main(argv):
         raise app.UsageError("--scripted_plan chooses the geometry of --policy=scripted "
                              "(without --checkpoint or --teacher_of)")
     _plan_overrides()  # a bad override fails before any evaluation
+    seeds = None
+    if _PRETRAINED.value:  # the episodes its run's final evaluation scored, in order
+        from synergy_suite.agents.npg import training
+        seeds = training.final_seeds(_run_config(_CHECKPOINT.value[0])[0], _EPISODES.value)
     jobs, rows = _evaluations(), []
     for label, make in jobs:
         task, description, env, policy = make()
         video = _video_path(label, len(jobs) > 1)
         result = evaluation.evaluate(env, policy, _EPISODES.value, video_path=video,
                                      video_episodes=_VIDEO_EPISODES.value,
-                                     camera=_CAMERA.value)
+                                     camera=_CAMERA.value, episode_seeds=seeds)
         print(f"{task}  {description}  {result.summary()}", flush=True)
         if video:
             from synergy_suite import video as video_lib

@@ -2,7 +2,7 @@
 
     python launch/scripted_reference.py --out=results/scripted_reference --episodes=50
 
-Runs `tasks.scripted_policy` on every (object, action space) and writes
+Runs `experts.plans` (the scripted plan) on every (object, action space) and writes
 `table.md` (success % and mean return) and `success.png` (grouped bars).
 """
 

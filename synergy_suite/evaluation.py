@@ -63,13 +63,19 @@ def constant_policy(action) -> Policy:
 
 def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = None,
              video_episodes: int = 3, camera: str = "grasp", width: int = 640,
-             height: int = 480, progress: bool = True) -> EvalResult:
-    """Runs `episodes` episodes. With `video_path`, films the first `video_episodes`
-    from `camera` (default: the task's grasp camera), each frame labelled with its
-    episode's outcome, and writes a PNG strip of key frames beside the mp4."""
+             height: int = 480, progress: bool = True,
+             episode_seeds: Optional[Sequence[int]] = None) -> EvalResult:
+    """Runs `episodes` episodes, each from the environment's own random state or, with
+    `episode_seeds`, seeded by its own (the episodes a training run scored). With
+    `video_path`, films the first `video_episodes` from `camera` (default: the task's
+    grasp camera), each frame labelled with its episode's outcome, and writes a PNG
+    strip of key frames beside the mp4."""
     from synergy_suite import video
+    from synergy_suite.tasks import seeding
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
+    if episode_seeds is not None and len(episode_seeds) < episodes:
+        raise ValueError(f"{episodes} episodes need as many seeds, got {len(episode_seeds)}")
     if video_path is not None and video_episodes < 1:
         raise ValueError(f"video_episodes must be at least 1, got {video_episodes}")
     returns, successes, goal_steps, outcomes, initial_poses = [], [], [], [], []
@@ -78,6 +84,8 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
     bar = tqdm(range(episodes), desc="evaluate", unit="ep", disable=not progress)
     for episode in bar:
         record = episode < filmed_count
+        if episode_seeds is not None:
+            seeding.seed_environment(env, episode_seeds[episode])
         timestep = env.reset()
         initial_poses.append(_planar_pose(env))
         total, frames, at_target = 0.0, [], []

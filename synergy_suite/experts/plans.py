@@ -86,7 +86,7 @@ class RelocatePlan:
     # land on the table first), so a set-back along the hand only fits the unturned hand.
     # With level_turn and wrist_turn it lifts the elliptic-cone hammer teachers from 27
     # and 30 % to 34 and 43 %, and the flashlight ones (set back 6 cm) from 54 and 41 %
-    # to 74 and 65 %; alone or without it, the turns gain little (results/turn_probes).
+    # to 74 and 65 %; alone or without it, the turns gain little (docs/findings.md).
     world_set_back: bool = False
 
     def __post_init__(self):

@@ -1,9 +1,8 @@
 """Residual control: the policy's action corrects a scripted plan's action.
 
-Why: cloning a scripted teacher loses much of it. The elliptic-cone hammer and
-flashlight teachers relocate 39-67 % of their episodes, their DAgger clones
-13-37 % (results/experiment_turned): a 64x64 network does not reproduce the
-plan's per-episode inverse kinematics to the centimetre a grasp needs. In
+Why: cloning a scripted teacher loses much of it (docs/findings.md): a 64x64
+network does not reproduce the plan's per-episode inverse kinematics to the
+centimetre a grasp needs. In
 residual policy learning (Silver et al. 2018, Johannink et al. 2019) the
 environment runs the plan and the policy adds to its action, so a policy whose
 output is zero is the teacher, and NPG improves on the teacher itself rather

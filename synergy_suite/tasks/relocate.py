@@ -50,7 +50,7 @@ class RelocateConfig:
     # MuJoCo's friction cone. DAPG's scene keeps the default, pyramidal; elliptic cones
     # model friction more faithfully (DexGraspBench-style grasp checks use them), and
     # the scripted hand lifts the camera about twice as often with them
-    # (results/experiment_elliptic).
+    # (docs/findings.md).
     contact_cone: str = "pyramidal"
     # How the physics between control steps is integrated (tasks/physics.py): `fast`,
     # or `dapg`, the old scene of DAPG's files, kept for side-by-side checks; or any

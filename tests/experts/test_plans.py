@@ -207,7 +207,7 @@ def test_world_set_back_sets_the_grasp_point_straight_behind_the_object():
 
 
 def test_a_level_turn_lifts_the_hammer_where_arry_alone_fails():
-    # Measured with the hammer teacher of results/experiment_elliptic seed 1, its object
+    # Measured with the elliptic-cone hammer teacher of seed 1 (commit 6b9b8bf), its object
     # put 5 cm ahead with the hand's turn at -60 degrees, elliptic cones: the level
     # turn relocates it, the plain grasp-aligned plan does not.
     plain = plans.RelocatePlan.grasp_aligned(

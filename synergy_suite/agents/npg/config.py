@@ -1,4 +1,4 @@
-"""NPG hyper-parameters (mjrl's recipe, the paper's policy size) and presets."""
+"""NPG hyper-parameters (mjrl's, the paper's policy size), run configs and the recipes."""
 
 import dataclasses
 from typing import Optional, Tuple
@@ -98,7 +98,7 @@ class TrainConfig:
     # The scripted plan of the demonstrations and of a residual policy: `default`, or
     # `search`, chosen by trial on the run's own tuning episodes (experts/search.py).
     teacher: str = "default"
-    # The policy's action is added to the teacher's plan's (tasks/residual.py), and
+    # The policy's action is added to the teacher's plan's (experts/residual.py), and
     # the policy starts at zero (its last layer zeroed): it starts as the teacher, and
     # NPG improves the teacher, not its clone. Without demonstrations.
     residual: bool = False

@@ -257,7 +257,7 @@ class NPGLearner(core.Learner):
 
         The normalizer first takes these observations' statistics (replacing any
         earlier ones), so the cloned policy sees the inputs it will act on; the
-        policy continues from its current parameters, so DAgger rounds refine it.
+        policy continues from its current parameters.
         """
         if self._steps:
             raise RuntimeError("warm_start must come before the first NPG step")

@@ -87,6 +87,12 @@ def final_env_factory(env_factory, config: TrainConfig):
     return factory
 
 
+def final_seeds(config: TrainConfig, episodes: Optional[int] = None) -> List[int]:
+    """The final evaluation's episode seeds (its first `episodes`; default all)."""
+    return acting.episode_seeds(config.seed + _FINAL_SALT, 0,
+                                config.final_episodes if episodes is None else episodes)
+
+
 def zero_residual(snapshot):
     """The policy snapshot whose mean action is zero: a residual run's plan alone."""
     weights = [(np.asarray(w), np.asarray(b)) for w, b in snapshot["weights"]]
@@ -303,7 +309,7 @@ class TrainingLoop:
             if saved.get("iteration") == self._iteration:
                 return saved
         factory = final_env_factory(self._env_factory, config)
-        seeds = acting.episode_seeds(config.seed + _FINAL_SALT, 0, config.final_episodes)
+        seeds = final_seeds(config)
         start = time.perf_counter()
         policy = self._learner.get_variables(["policy"])[0]
         result = dict(iteration=self._iteration, time_limit=config.final_time_limit,
@@ -326,6 +332,7 @@ class TrainingLoop:
                         bar.update(len(chunk))
                         bar.set_postfix(success=f"{100 * np.mean([e.success for e in episodes]):.0f}%")
                 result.update({
+                    f"{prefix}successes": [bool(e.success) for e in episodes],
                     f"{prefix}success_rate": float(np.mean([e.success for e in episodes])),
                     f"{prefix}mean_return": float(np.mean([e.episode_return for e in episodes])),
                     f"{prefix}env_steps": int(sum(e.length for e in episodes))})

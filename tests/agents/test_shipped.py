@@ -1,0 +1,65 @@
+"""Shipped policies: a finished run exported small, scored by eval.py --pretrained."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from synergy_suite.agents import executors
+from synergy_suite.agents.npg import builder, shipped, training
+from synergy_suite.agents.npg.config import recipe_config
+from synergy_suite.experts import search
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _finished_run(workdir):
+    """A tiny residual run of the default recipe on a kept plan, finished and scored."""
+    config = recipe_config("residual", task="relocate_apple", action_space="joints",
+                           iterations=1, episodes_per_iteration=2, time_limit=10,
+                           eval_every=1, eval_episodes=1, final_time_limit=15,
+                           final_episodes=2, executor="local")
+    plain = builder.make_env_factory(recipe_config("scratch", task="relocate_apple",
+                                                   action_space="joints"))
+    os.makedirs(workdir)
+    with open(os.path.join(workdir, search.FILE_NAME), "w") as f:
+        json.dump(dict(plan=search.candidate_plans(plain())[0]), f)
+    factory = builder.make_env_factory(config, workdir)
+    loop = training.TrainingLoop(config, workdir, factory, executors.LocalExecutor(factory),
+                                 progress=False)
+    loop.run()
+    final = loop.final_evaluation()
+    loop.close()
+    return config, final
+
+
+def test_an_exported_run_is_scored_by_eval_as_it_was(tmp_path):
+    workdir = str(tmp_path / "run")
+    with pytest.raises(ValueError, match="no shipped policy for relocate_apple in the joints"):
+        shipped.path_of("relocate_apple", "joints", root=tmp_path / "shipped")
+    config, final = _finished_run(workdir)
+    folder = shipped.export(workdir, root=tmp_path / "shipped")
+    assert shipped.available(tmp_path / "shipped") == ["relocate_apple_joints"]
+    assert sorted(os.listdir(folder)) == ["checkpoint.pkl", "final.json", "source.json",
+                                          "start.json", "teacher.json"]
+    assert os.path.getsize(os.path.join(folder, "checkpoint.pkl")) < 100_000
+    state = training.load_checkpoint(os.path.join(folder, "checkpoint.pkl"))
+    assert training.config_from_dict(state["config"]) == config and state["learner"] == {}
+    result = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "launch", "eval.py"), "--pretrained",
+         "--task=relocate_apple", "--action_space=joints", "--episodes=2"],
+        cwd=ROOT, capture_output=True, text=True, timeout=600,
+        env=dict(os.environ, SYNERGY_SUITE_POLICIES=str(tmp_path / "shipped")))
+    assert result.returncode == 0, result.stderr
+    line = result.stdout.splitlines()[0]
+    assert "time_limit=15" in line and "plan retries=6" in line
+    assert f"success {100 * final['success_rate']:.1f} %" in line  # its final episodes
+    missing = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "launch", "eval.py"), "--pretrained",
+         "--task=relocate_hammer"], cwd=ROOT, capture_output=True, text=True,
+        env=dict(os.environ, SYNERGY_SUITE_POLICIES=str(tmp_path / "shipped")))
+    assert missing.returncode == 2
+    assert "no shipped policy for relocate_hammer in the synergy space; shipped: " \
+           "relocate_apple_joints" in missing.stderr
