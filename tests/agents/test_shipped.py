@@ -20,7 +20,7 @@ def _finished_run(workdir):
     config = recipe_config("residual", task="relocate_apple", action_space="joints",
                            iterations=1, episodes_per_iteration=2, time_limit=10,
                            eval_every=1, eval_episodes=1, final_time_limit=15,
-                           final_episodes=2, executor="local")
+                           final_episodes=4, executor="local")
     plain = builder.make_env_factory(recipe_config("scratch", task="relocate_apple",
                                                    action_space="joints"))
     os.makedirs(workdir)
@@ -42,20 +42,24 @@ def test_an_exported_run_is_scored_by_eval_as_it_was(tmp_path):
     config, final = _finished_run(workdir)
     folder = shipped.export(workdir, root=tmp_path / "shipped")
     assert shipped.available(tmp_path / "shipped") == ["relocate_apple_joints"]
-    assert sorted(os.listdir(folder)) == ["checkpoint.pkl", "final.json", "source.json",
-                                          "start.json", "teacher.json"]
+    assert sorted(os.listdir(folder)) == ["check.json", "checkpoint.pkl", "final.json",
+                                          "source.json", "start.json", "teacher.json"]
+    with open(os.path.join(folder, "check.json")) as f:
+        checked = json.load(f)
+    assert checked["successes"] == final["successes"][:4]  # its final episodes, replayed
     assert os.path.getsize(os.path.join(folder, "checkpoint.pkl")) < 100_000
     state = training.load_checkpoint(os.path.join(folder, "checkpoint.pkl"))
     assert training.config_from_dict(state["config"]) == config and state["learner"] == {}
     result = subprocess.run(
         [sys.executable, os.path.join(ROOT, "launch", "eval.py"), "--pretrained",
-         "--task=relocate_apple", "--action_space=joints", "--episodes=2"],
+         "--task=relocate_apple", "--action_space=joints", "--episodes=4"],
         cwd=ROOT, capture_output=True, text=True, timeout=600,
         env=dict(os.environ, SYNERGY_SUITE_POLICIES=str(tmp_path / "shipped")))
     assert result.returncode == 0, result.stderr
     line = result.stdout.splitlines()[0]
     assert "time_limit=15" in line and "plan retries=6" in line
     assert f"success {100 * final['success_rate']:.1f} %" in line  # its final episodes
+    assert f"return {final['mean_return']:.2f}" in line
     missing = subprocess.run(
         [sys.executable, os.path.join(ROOT, "launch", "eval.py"), "--pretrained",
          "--task=relocate_hammer"], cwd=ROOT, capture_output=True, text=True,
@@ -63,3 +67,17 @@ def test_an_exported_run_is_scored_by_eval_as_it_was(tmp_path):
     assert missing.returncode == 2
     assert "no shipped policy for relocate_hammer in the synergy space; shipped: " \
            "relocate_apple_joints" in missing.stderr
+
+
+@pytest.mark.parametrize("name", shipped.available() or ["none shipped"])
+def test_every_shipped_policy_replays_its_check(name):
+    """Each policy in the package on the first episodes its run was scored on: the same
+    success and return as when it shipped (same seeds, deterministic policy)."""
+    if name == "none shipped":
+        pytest.skip("no policy ships")
+    folder = os.path.join(shipped.DIR, name)
+    with open(os.path.join(folder, shipped.CHECK_NAME)) as f:
+        recorded = json.load(f)
+    replayed = shipped.check(folder, recorded["episodes"])
+    assert replayed["successes"] == recorded["successes"]
+    assert replayed["returns"] == pytest.approx(recorded["returns"], rel=1e-6)

@@ -10,9 +10,9 @@ import json
 import os
 import pathlib
 import shutil
-from typing import List
+from typing import Dict, List
 
-from synergy_suite.agents.npg import training
+from synergy_suite.agents.npg import acting, builder, training
 from synergy_suite.fileio import atomic_write
 
 # The package's own; $SYNERGY_SUITE_POLICIES points --pretrained at another folder.
@@ -42,8 +42,36 @@ def path_of(task: str, action_space: str, root=DIR) -> str:
     return str(folder)
 
 
-def export(workdir: str, root=DIR) -> str:
-    """Copies the finished run in `workdir` into `root` as a shipped policy."""
+CHECK_NAME = "check.json"
+
+
+def scoring_env_factory(folder: str):
+    """(config, the environment recipe its run was scored in: the final horizon, the
+    clock of training, the plan re-grasping as then) of a shipped policy or a run."""
+    state = training.load_checkpoint(os.path.join(folder, training.CHECKPOINT_NAME))
+    config = training.config_from_dict(state["config"])
+    factory = builder.make_env_factory(config, folder)
+    if config.final_time_limit:
+        factory = training.final_env_factory(factory, config)
+    return config, factory, state["policy"]
+
+
+def check(folder: str, episodes: int) -> Dict:
+    """The first `episodes` of the run's final evaluation, replayed: per-episode success
+    and return, with the versions they ran under."""
+    from synergy_suite import evaluation, versions
+    config, factory, snapshot = scoring_env_factory(folder)
+    policy = acting.NumpyPolicy(snapshot)
+    result = evaluation.evaluate(
+        factory(seed=0), lambda t: policy.mean(acting.flatten_observation(t.observation)),
+        episodes, progress=False, episode_seeds=training.final_seeds(config, episodes))
+    return dict(episodes=episodes, successes=[bool(v) for v in result.successes],
+                returns=[float(v) for v in result.returns], versions=versions.report())
+
+
+def export(workdir: str, root=DIR, check_episodes: int = 4) -> str:
+    """Copies the finished run in `workdir` into `root` as a shipped policy, with the
+    check its first `check_episodes` final-evaluation episodes give (check.json)."""
     state = training.load_checkpoint(os.path.join(workdir, training.CHECKPOINT_NAME))
     config = training.config_from_dict(state["config"])
     if config.mesh is not None:
@@ -60,6 +88,12 @@ def export(workdir: str, root=DIR) -> str:
         source = os.path.join(workdir, name)
         if os.path.exists(source):
             shutil.copyfile(source, folder / name)
+    command = (f"python launch/train.py --task={config.task} "
+               f"--action_space={config.action_space} --seed={config.seed}")
     atomic_write(str(folder / "source.json"), json.dumps(dict(
-        workdir=os.path.abspath(workdir), iteration=state["iteration"]), indent=1).encode())
+        trained_by=command, iteration=state["iteration"],
+        note="the default recipe's run, if the config in checkpoint.pkl is that recipe's"),
+        indent=1).encode())
+    atomic_write(str(folder / CHECK_NAME),
+                 json.dumps(check(str(folder), check_episodes), indent=1).encode())
     return str(folder)
