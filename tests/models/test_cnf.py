@@ -72,7 +72,8 @@ def _ring(n, radius, rng):
                      0.05 * rng.normal(size=n)], axis=1)
 
 
-@pytest.mark.parametrize("objective", ["flow_matching", "likelihood"])
+@pytest.mark.parametrize("objective", [
+    "flow_matching", pytest.param("likelihood", marks=pytest.mark.slow)])  # a minute
 def test_both_objectives_learn_a_conditional_shape(objective):
     """Two latents, two rings of different radius: reconstructions match their ring."""
     rng = np.random.default_rng(0)

@@ -29,6 +29,7 @@ def test_flow_matching_training_reduces_the_loss():
     assert np.mean(history["loss"][-10:]) < 0.8 * np.mean(history["loss"][:5])
 
 
+@pytest.mark.slow  # a minute of compiling the ODE solve's gradient
 def test_likelihood_training_runs_and_improves():
     config = dataclasses.replace(SMALL, objective="likelihood", iterations=8, field_points=32,
                                  train_solver=cnf.SolverConfig(rtol=1e-2, atol=1e-2))
