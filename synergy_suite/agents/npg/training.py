@@ -407,20 +407,21 @@ def plot_history(history, path: str, title: str = "") -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps = np.array([r["env_steps"] for r in history], float)
+    steps = np.array([r["env_steps"] for r in history], float) / 1e6
     fig, (ax_return, ax_success) = plt.subplots(1, 2, figsize=(11, 4))
     sampled, evaluation = dict(color="C0", label="sampled (stochastic)"), dict(
         color="C1", marker="o", label="evaluation (mean policy)")
     ax_return.plot(steps, [r["mean_return"] for r in history], **sampled)
     ax_success.plot(steps, [100 * r["success_rate"] for r in history], **sampled)
-    evaluated = [(r["env_steps"], r["eval_return"], r["eval_success_rate"]) for r in history
-                 if np.isfinite(r.get("eval_return", np.nan))]
+    evaluated = [(r["env_steps"] / 1e6, r["eval_return"], r["eval_success_rate"])
+                 for r in history if np.isfinite(r.get("eval_return", np.nan))]
     if evaluated:
         e_steps, e_return, e_success = map(np.array, zip(*evaluated))
         ax_return.plot(e_steps, e_return, **evaluation)
         ax_success.plot(e_steps, 100 * e_success, **evaluation)
-    ax_return.set(xlabel="environment steps", ylabel="episode return")
-    ax_success.set(xlabel="environment steps", ylabel="success rate (%)", ylim=(-2, 102))
+    ax_return.set(xlabel="environment steps (millions)", ylabel="episode return")
+    ax_success.set(xlabel="environment steps (millions)", ylabel="success rate (%)",
+                   ylim=(-2, 102))
     for ax in (ax_return, ax_success):
         ax.grid(alpha=0.3)
         ax.legend()
