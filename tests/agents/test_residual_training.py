@@ -111,6 +111,7 @@ def _eval(*args):
                           capture_output=True, text=True, timeout=600, cwd=ROOT)
 
 
+@pytest.mark.slow  # 30 s; eval.py --pretrained scores a residual policy on its plan in test_shipped
 def test_eval_scores_a_residual_policy_on_its_plan_and_the_plan_alone(tmp_path):
     run = str(tmp_path / "run")
     plan = _workdir_with_plan(run)

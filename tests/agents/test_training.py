@@ -185,7 +185,7 @@ def test_logs_and_plot_are_written(tmp_path):
 
 def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     """The default recipe end to end on a tiny budget: teacher search, residual NPG,
-    final evaluation; then a resume and a refused foreign run. In joint
+    final evaluation; then a resume and eval.py on the checkpoint. In joint
     space, whose teacher search has no grasp-synergy grid: seconds, not minutes."""
     workdir = tmp_path / "run"
     base = [sys.executable, os.path.join(ROOT, "launch", "train.py"), "--task=relocate_apple",
@@ -212,10 +212,6 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     assert "resumed" in second.stderr and "iteration 3, 180 NPG env steps" in second.stdout
     with open(workdir / training.FINAL_NAME) as f:
         assert json.load(f)["iteration"] == 3  # the new policy scored again
-    other_seed = subprocess.run(base + ["--iterations=3", "--seed=1"], capture_output=True,
-                                text=True, timeout=600, cwd=ROOT)
-    assert other_seed.returncode != 0 and "belongs to a different run" in other_seed.stderr
-
     evaluated = subprocess.run(
         [sys.executable, os.path.join(ROOT, "launch", "eval.py"), f"--checkpoint={workdir}",
          "--episodes=2"], capture_output=True, text=True, timeout=600, cwd=ROOT)

@@ -50,7 +50,9 @@ def _interrupt(workdir, signum):
     return process.returncode, stderr, _group_alive(process.pid)
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl_c", "sigterm"])
+@pytest.mark.parametrize("signum", [
+    signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.slow)],  # 30 s each
+    ids=["ctrl_c", "sigterm"])
 def test_a_signal_stops_training_cleanly_and_the_command_resumes(tmp_path, signum):
     workdir = str(tmp_path / "run")
     returncode, stderr, left = _interrupt(workdir, signum)

@@ -35,6 +35,7 @@ def test_zero_field_likelihood_is_the_standard_normal():
     np.testing.assert_allclose(logp, expected, rtol=1e-5)
 
 
+@pytest.mark.slow  # the likelihood objective (not the default): 40 s of compiling
 def test_likelihood_of_samples_is_consistent_with_the_change_of_variables():
     """For a random field, exact and Hutchinson traces agree on average, and a
     sample's log-density equals log N(noise) minus the forward trace integral."""

@@ -38,6 +38,7 @@ def test_likelihood_training_runs_and_improves():
     assert np.mean(history["loss"][-3:]) < np.mean(history["loss"][:3])
 
 
+@pytest.mark.slow  # a minute; the NPG and residual resume tests stay in the default run
 def test_resumed_training_equals_uninterrupted(tmp_path):
     config = dataclasses.replace(SMALL, iterations=6, checkpoint_every=3)
     whole, _ = training.train_cnf(_toy_clouds(), config, progress=False)

@@ -74,6 +74,7 @@ def test_actors_and_checkpoints_carry_the_description(cup, tmp_path):
         dataclasses.replace(config, task="relocate_apple")
 
 
+@pytest.mark.slow  # the flags over the API the other tests here cover: 36 s
 def test_train_and_eval_take_a_mesh(cup, tmp_path):
     def run(script, *args):
         return subprocess.run([sys.executable, os.path.join(ROOT, "launch", script),
