@@ -9,12 +9,11 @@ says so.
 
 import abc
 import concurrent.futures
-import multiprocessing
-import signal
 from typing import Any, Callable, Dict, List, Sequence
 
 from absl import logging
 
+from synergy_suite import processes
 from synergy_suite.agents import core
 from synergy_suite.agents.npg import acting
 
@@ -59,9 +58,6 @@ _WORKER_ENV = None
 
 def _init_worker(env_factory):
     global _WORKER_ENV  # one environment per worker process, built once
-    # Ctrl-C reaches the whole process group: the main process alone handles it (and
-    # stops the workers), so a worker prints no KeyboardInterrupt traceback of its own.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _WORKER_ENV = env_factory()
 
 
@@ -78,9 +74,7 @@ class ProcessExecutor(Executor):
         self.restarts = 0
 
     def _new_pool(self):
-        return concurrent.futures.ProcessPoolExecutor(
-            max_workers=self._num_actors, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker, initargs=(self._factory,))
+        return processes.spawn_pool(self._num_actors, _init_worker, (self._factory,))
 
     def collect(self, snapshot, seeds, deterministic=False):
         pending = _chunks(list(enumerate(seeds)), self._num_actors * 2)
@@ -108,15 +102,7 @@ class ProcessExecutor(Executor):
                            "see the log above")
 
     def close(self, terminate: bool = False):
-        if terminate:  # an interrupted run: stop the workers mid-episode
-            processes = list((getattr(self._pool, "_processes", None) or {}).values())
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            for process in processes:
-                process.terminate()
-            for process in processes:
-                process.join(timeout=10)
-            return
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        processes.stop_pool(self._pool, terminate)
 
 
 # ---- Ray -------------------------------------------------------------------------------

@@ -31,13 +31,12 @@ import concurrent.futures
 import dataclasses
 import itertools
 import json
-import multiprocessing
 import os
-import signal
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from tqdm import tqdm
 
+from synergy_suite import processes
 from synergy_suite.fileio import atomic_write
 from synergy_suite.tasks import seeding
 
@@ -116,7 +115,6 @@ _WORKER_ENV = None
 
 def _init_worker(factory):
     global _WORKER_ENV  # one environment per worker process, built once
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C
     _WORKER_ENV = factory()
 
 
@@ -130,11 +128,9 @@ class _Trials:
     and seeds only, so the choice is the same however many workers ran it."""
 
     def __init__(self, env, factory: Optional[Callable] = None, workers: int = 1):
-        self._env, self._pool, self._processes = env, None, []
+        self._env, self._pool = env, None
         if factory is not None and workers > 1:
-            self._pool = concurrent.futures.ProcessPoolExecutor(
-                max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_init_worker, initargs=(factory,))
+            self._pool = processes.spawn_pool(workers, _init_worker, (factory,))
 
     def score(self, jobs, desc: str, progress: bool, retries: int = 0):
         """[(successes, mean return)] of each (candidate, seeds) job, in order."""
@@ -148,7 +144,6 @@ class _Trials:
                     bar.update(1)
                 return scores
             futures = [self._pool.submit(_score_in_worker, c, s, retries) for c, s in jobs]
-            self._processes = list((getattr(self._pool, "_processes", None) or {}).values())
             for _ in concurrent.futures.as_completed(futures):
                 bar.update(1)
             return [f.result() for f in futures]
@@ -156,15 +151,8 @@ class _Trials:
             bar.close()
 
     def close(self, terminate: bool = False):
-        if self._pool is None:
-            return
-        processes = list((getattr(self._pool, "_processes", None) or {}).values())
-        self._pool.shutdown(wait=not terminate, cancel_futures=True)
-        if terminate:  # interrupted: stop the workers mid-episode
-            for process in processes:
-                process.terminate()
-            for process in processes:
-                process.join(timeout=10)
+        if self._pool is not None:
+            processes.stop_pool(self._pool, terminate)
 
 
 def candidate_plans(env, search: Search = SEARCH) -> List[Dict]:
