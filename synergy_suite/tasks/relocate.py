@@ -110,7 +110,9 @@ class Relocate(composer.Task):
         self._arena = arena or arena_lib.TableArena()
         self._hand = hand or adroit.AdroitHand()
         self._prop = prop
-        if prop.parent is not None:  # composer attaches an entity to one parent only
+        # composer attaches an entity to one parent only. Its `parent` is a weak reference
+        # that a collected task drops while the MJCF model stays attached, so ask both.
+        if prop.parent is not None or prop.mjcf_model.parent_model is not None:
             raise ValueError(
                 f"prop {prop.mjcf_model.model!r} already belongs to another task; build a "
                 "prop per task (MeshProp.from_file again: its convex parts come from "

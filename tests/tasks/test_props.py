@@ -1,3 +1,4 @@
+import gc
 import os
 
 import numpy as np
@@ -231,7 +232,8 @@ def test_density_of_a_watertight_concave_mesh_uses_its_own_volume(torus_cache):
 
 def test_a_prop_in_one_task_is_refused_by_a_second_with_a_clear_error():
     prop = objects.make("apple")
-    tasks.Relocate(prop)
+    tasks.Relocate(prop)  # dropped at once: the prop stays attached to its collected arena
+    gc.collect()
     with pytest.raises(ValueError, match="prop 'apple' already belongs to another task; "
                                          "build a prop per task"):
         tasks.Relocate(prop)
