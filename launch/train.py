@@ -82,6 +82,9 @@ _CLOCK_STEPS = flags.DEFINE_integer("clock_steps", None, "With --observe_time: t
 _CONTACT_CONE = flags.DEFINE_enum("contact_cone", None, list(relocate.CONTACT_CONES),
                                   "MuJoCo's friction cone (DAPG's scene: pyramidal).")
 _TEACHER = flags.DEFINE_enum("teacher", None, list(teacher.TEACHERS), teacher.HELP)
+_SEARCH_BUDGET = flags.DEFINE_float(
+    "search_budget", None, "With --teacher=search: its episodes and finalists as a share of "
+    "the default search's (0.25: about a quarter of its time, a noisier choice).")
 _BC_EPOCHS = flags.DEFINE_integer("bc_epochs", None, "Epochs of each behaviour-cloning fit.")
 _RESIDUAL = flags.DEFINE_bool("residual", None, "The policy's action is added to the "
                               "--teacher's plan's: it starts as the teacher.")
@@ -106,7 +109,8 @@ def config_from_flags() -> config_lib.TrainConfig:
         final_retries=_FINAL_RETRIES.value, final_episodes=_FINAL_EPISODES.value,
         demo_episodes=_DEMOS.value,
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
-        contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value, residual=_RESIDUAL.value,
+        contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value,
+        search_budget=_SEARCH_BUDGET.value, residual=_RESIDUAL.value,
         npg=dict(step_size=_STEP_SIZE.value, init_log_std=_INIT_LOG_STD.value,
                  min_log_std=_MIN_LOG_STD.value, bc_epochs=_BC_EPOCHS.value,
                  policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value)))

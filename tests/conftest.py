@@ -10,6 +10,14 @@ def pytest_configure(config):
     config.addinivalue_line(
         "markers", "slow: a test of minutes (JAX compilation); the README's test command "
         "leaves it out, `pytest -n 2 -m slow tests` runs it")
+    config.addinivalue_line(
+        "markers", "heavy: a default test of about 15 s or more; collected first, so that "
+        "pytest-xdist's workers do not end waiting on one of them")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    # A stable sort: heavy tests first, each group in its usual order.
+    items.sort(key=lambda item: item.get_closest_marker("heavy") is None)
 
 
 @pytest.fixture(scope="module", params=tasks.ALL)

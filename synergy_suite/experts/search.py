@@ -86,6 +86,22 @@ class Search:
             raise ValueError(f"close_durations must be positive, got {self.close_durations}")
 
 
+    def scaled(self, budget: float) -> "Search":
+        """This search with its episode counts and finalists times `budget` (at least
+        one each): a quicker and noisier choice for budget < 1."""
+        if not budget > 0:
+            raise ValueError(f"a search budget must be positive, got {budget}")
+        if budget == 1.0:
+            return self
+        more = lambda n: max(1, round(n * budget))
+        return dataclasses.replace(
+            self, screen_episodes=more(self.screen_episodes),
+            semifinalists=more(self.semifinalists) if self.semifinalists else 0,
+            semifinal_episodes=more(self.semifinal_episodes), finalists=more(self.finalists),
+            final_episodes=more(self.final_episodes),
+            horizon_episodes=more(self.horizon_episodes))
+
+
 SEARCH = Search()  # the recipe's
 
 

@@ -108,6 +108,7 @@ def _loop(config, workdir):
                                  executors.LocalExecutor(factory), progress=False)
 
 
+@pytest.mark.heavy
 def test_a_run_with_demonstrations_clones_then_resumes_without_recollecting(tmp_path):
     loop = _loop(_demo_config(), tmp_path)
     history = loop.run()

@@ -47,6 +47,7 @@ def test_finished_runs_are_not_repeated_and_the_table_is_written(tmp_path):
     assert (tmp_path / "figure5.png").stat().st_size > 10_000
 
 
+@pytest.mark.heavy
 def test_a_finished_run_continues_when_more_iterations_are_asked_for(tmp_path):
     fresh = dataclasses.replace(CONFIG, workdir=str(tmp_path / "fresh"))
     short = dataclasses.replace(CONFIG, workdir=str(tmp_path / "grown"), iterations=1)

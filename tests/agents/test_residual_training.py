@@ -86,6 +86,7 @@ def test_the_policy_starts_at_zero_so_the_run_starts_as_its_teacher(tmp_path):
     assert len(loop.history) == 2
 
 
+@pytest.mark.heavy
 def test_an_interrupted_residual_run_resumes_to_the_same_numbers(tmp_path):
     def run(workdir, stop_after=None):
         _workdir_with_plan(workdir)

@@ -69,6 +69,7 @@ def test_an_exported_run_is_scored_by_eval_as_it_was(tmp_path):
            "relocate_apple_joints" in missing.stderr
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("name", shipped.available() or ["none shipped"])
 def test_every_shipped_policy_replays_its_check(name):
     """Each policy in the package on the first episodes its run was scored on: the same

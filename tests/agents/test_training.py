@@ -106,6 +106,7 @@ def test_a_run_from_an_older_release_with_fewer_columns_resumes_with_a_readable_
     assert np.isnan(rows[0]["demo_weight"]) and rows[-1]["demo_weight"] == 0.0
 
 
+@pytest.mark.heavy
 def test_same_numbers_whatever_the_number_of_actors(tmp_path):
     config = _config(iterations=2, eval_every=2)
     factory = point_mass.PointMassFactory(config.time_limit)
@@ -132,6 +133,7 @@ def test_a_dead_actor_process_is_replaced_and_its_episodes_collected_again(tmp_p
         np.testing.assert_array_equal(got.rewards, want.rewards)
 
 
+@pytest.mark.heavy
 def test_ray_executor_on_a_local_cluster():
     ray = pytest.importorskip("ray")
     factory = point_mass.PointMassFactory(20)
@@ -183,6 +185,7 @@ def test_logs_and_plot_are_written(tmp_path):
     assert header[:4] == ["iteration", "env_steps", "mean_return", "success_rate"]
 
 
+@pytest.mark.heavy
 def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     """The default recipe end to end on a tiny budget: teacher search, residual NPG,
     final evaluation; then a resume and eval.py on the checkpoint. In joint
@@ -192,7 +195,8 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
             "--action_space=joints",
             "--episodes_per_iteration=4", "--time_limit=15", "--eval_every=2",
             "--eval_episodes=2", "--checkpoint_every=1", "--num_actors=2",
-            "--final_time_limit=40", "--final_episodes=3", f"--workdir={workdir}"]
+            "--final_time_limit=40", "--final_episodes=3", "--search_budget=0.25",
+            f"--workdir={workdir}"]
     first = subprocess.run(base + ["--iterations=2"], capture_output=True, text=True,
                            timeout=600, cwd=ROOT)
     assert first.returncode == 0, first.stderr
@@ -200,7 +204,9 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     assert "teacher search: 40 steps" in first.stderr  # its horizon round: the final one's
     assert "final evaluation, the policy, at 40 steps" in first.stderr
     with open(workdir / "teacher.json") as f:
-        assert json.load(f)["env_steps"] > 0  # the teacher search ran
+        chosen = json.load(f)
+    assert chosen["env_steps"] > 0  # the teacher search ran, on a quarter of its budget
+    assert (chosen["search"]["finalists"], chosen["search"]["horizon_episodes"]) == (2, 6)
     with open(workdir / training.FINAL_NAME) as f:
         final = json.load(f)
     assert (final["iteration"], final["episodes"], final["time_limit"], final["retries"]) == (

@@ -70,6 +70,20 @@ def test_a_bad_search_is_refused(field, value, message):
         dataclasses.replace(search.SEARCH, **{field: value})
 
 
+def test_a_scaled_search_keeps_at_least_one_of_each_and_refuses_no_budget():
+    quarter = search.SEARCH.scaled(0.25)
+    assert (quarter.screen_episodes, quarter.semifinalists, quarter.semifinal_episodes,
+            quarter.finalists, quarter.final_episodes, quarter.horizon_episodes) == (
+        1, 8, 2, 2, 6, 6)
+    assert quarter.levels == search.SEARCH.levels  # the same candidates
+    assert search.SEARCH.scaled(1.0) == search.SEARCH
+    assert search.SEARCH.scaled(0.001).finalists == 1
+    with pytest.raises(ValueError, match="search budget must be positive"):
+        search.SEARCH.scaled(0.0)
+    with pytest.raises(ValueError, match="search budget must be positive"):
+        TrainConfig(search_budget=-1.0)
+
+
 def test_the_search_is_deterministic_and_counts_its_steps():
     env = _env("synergy_closure")
     semifinal = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=2)
@@ -112,6 +126,7 @@ def test_the_horizon_round_scores_every_finalist_and_closing_at_its_horizon():
                                                      pytest.approx(trials[1]["mean_return"]))
 
 
+@pytest.mark.heavy
 def test_make_plan_keeps_its_choice_and_refuses_a_broken_file(tmp_path, monkeypatch):
     env = _env("synergy")
     plan = search.make_plan(str(tmp_path), env, "search", seed=0, progress=False,

@@ -202,6 +202,7 @@ def test_scripted_reference_writes_its_table_and_chart(tmp_path):
     assert bad.returncode != 0 and "unknown objects ['pear']" in bad.stderr
 
 
+@pytest.mark.heavy
 def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
     import dataclasses
     import json

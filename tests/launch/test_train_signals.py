@@ -50,6 +50,7 @@ def _interrupt(workdir, signum):
     return process.returncode, stderr, _group_alive(process.pid)
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("signum", [
     signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.slow)],  # 30 s each
     ids=["ctrl_c", "sigterm"])

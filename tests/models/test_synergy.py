@@ -54,6 +54,7 @@ def test_numpy_decoder_reproduces_the_regressor(tmp_path):
                                bundle.eigengrasps.decode(c))
 
 
+@pytest.mark.heavy
 def test_compact_bundles_are_smaller_and_close(tmp_path):
     bundle = _bundle()
     synergy.save(tmp_path / "full", bundle)

@@ -24,6 +24,7 @@ SMALL = training.CNFTrainConfig(iterations=40, batch_clouds=4, encoder_points=64
                                 checkpoint_every=10)
 
 
+@pytest.mark.heavy
 def test_flow_matching_training_reduces_the_loss():
     _, history = training.train_cnf(_toy_clouds(), SMALL, progress=False)
     assert np.mean(history["loss"][-10:]) < 0.8 * np.mean(history["loss"][:5])
@@ -53,6 +54,7 @@ def test_resumed_training_equals_uninterrupted(tmp_path):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.heavy
 def test_broken_or_foreign_cnf_checkpoints_are_refused(tmp_path):
     config = dataclasses.replace(SMALL, iterations=2, checkpoint_every=1)
     path = tmp_path / "ckpt.msgpack"

@@ -54,6 +54,7 @@ def test_a_changed_file_a_bad_file_and_a_built_in_name_are_refused(cup, tmp_path
         MeshObject.describe(cup, name="Hammer")
 
 
+@pytest.mark.heavy
 def test_actors_and_checkpoints_carry_the_description(cup, tmp_path):
     described = MeshObject.describe(cup)
     config = TrainConfig(task=described.task_name, mesh=described, action_space="joints",

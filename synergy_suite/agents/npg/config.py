@@ -98,6 +98,8 @@ class TrainConfig:
     # The scripted plan of the demonstrations and of a residual policy: `default`, or
     # `search`, chosen by trial on the run's own tuning episodes (experts/search.py).
     teacher: str = "default"
+    # The teacher search's episodes and finalists, as a share of experts.search.SEARCH's.
+    search_budget: float = 1.0
     # The policy's action is added to the teacher's plan's (experts/residual.py), and
     # the policy starts at zero (its last layer zeroed): it starts as the teacher, and
     # NPG improves the teacher, not its clone. Without demonstrations.
@@ -127,6 +129,7 @@ class TrainConfig:
         from synergy_suite.tasks import physics
         physics.get(self.physics)
         teacher.check_name(self.teacher)
+        teacher.SEARCH.scaled(self.search_budget)  # refuses a budget that is not positive
         if self.mesh is not None and self.task != self.mesh.task_name:
             raise ValueError(f"a mesh run's task is its mesh's, {self.mesh.task_name!r}; "
                              f"got {self.task!r}")
