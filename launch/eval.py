@@ -154,7 +154,7 @@ def _policy(name, env, seed):
         from synergy_suite.experts import plans
         plan = plans.RelocatePlan()
         if _SCRIPTED_PLAN.value == "grasp_aligned":
-            plan = plans.RelocatePlan.grasp_aligned(env.task.prop.mjcf_model.model)
+            plan = plans.RelocatePlan.grasp_aligned(plans.grasp_data_set_back(env, True))
         return _expert(env, plan, _plan_overrides())
     if env.task.action_space.name != "joints":
         raise app.UsageError("--policy=home needs --action_space=joints")

@@ -16,7 +16,8 @@ from absl import app, flags
 from tqdm import tqdm
 
 from synergy_suite import cli, fileio
-from synergy_suite.data import grasps, synthesis
+from synergy_suite.data import grasps, set_back, synthesis
+from synergy_suite.models import decoder
 from synergy_suite.tasks import objects
 
 _OBJECTS = flags.DEFINE_string("objects", "all", "'all' or a comma list of objects.")
@@ -29,7 +30,10 @@ _OUT = flags.DEFINE_string("out", "", "Markdown table to write (atomically, afte
 def check_object(name: str, attempts: int) -> dict:
     """Kept grasps of the first `attempts` seeds, and how many hold with the angles."""
     env, mesh = synthesis.attempt_environment(name)
-    sampler = grasps.sampler_for(name)
+    band = set_back.recorded_band(decoder.default_bundle_dir(name))
+    if band is None:
+        raise app.UsageError(f"{name}: its synergy bundle records no set-back band")
+    sampler = set_back.sampler(band)
     config = synthesis.GenerationConfig()
     kept = held_by_angles = 0
     for i in tqdm(range(attempts), desc=name, leave=False):

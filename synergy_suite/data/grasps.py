@@ -38,13 +38,14 @@ _TOUCH_OF_FINGER = {f: tuple(i for i, s in enumerate(adroit.TOUCH_SITES)
 
 @dataclasses.dataclass(frozen=True)
 class GraspSampler:
-    """Ranges the attempts are drawn from (uniform).
+    """Ranges the attempts are drawn from (uniform). The set-back band is chosen per
+    object by trial (data/set_back.py); this default spans all its candidates.
 
     The hand cannot yaw about the vertical, and its fingers close around what
     lies across them, so the object's yaw is drawn around 0 or pi (long axis
     across the fingers) within +-yaw_spread.
     """
-    set_back: tuple = (0.015, 0.07)
+    set_back: tuple = (0.01, 0.09)
     yaw_spread: float = 0.6
     height: tuple = (-0.005, 0.02)
     closure: tuple = (0.7, 1.0)
@@ -65,25 +66,6 @@ class GraspSampler:
             thumb=rng.uniform(-self.thumb_jitter, self.thumb_jitter, size=5),
             wrist=rng.uniform(-self.wrist_jitter, self.wrist_jitter, size=2),
             precision=bool(rng.uniform() < self.precision_share))
-
-
-# Per object: where the grasp point sits behind the object's centre (towards
-# the arm) and the share of precision grasps. Measured by sweeping 30 attempts
-# per 2 cm band of set-back (squeeze 1.5); the band kept most often is used.
-# Precision grasps rarely hold the smooth light bulb, so it gets fewer.
-_OBJECT_RANGES = {
-    "apple": dict(set_back=(0.03, 0.05)),
-    "banana": dict(set_back=(0.07, 0.09)),
-    "flashlight": dict(set_back=(0.07, 0.09)),
-    "camera": dict(set_back=(0.01, 0.05)),
-    "lightbulb": dict(set_back=(0.02, 0.04), precision_share=0.1),
-    "hammer": dict(set_back=(0.07, 0.09)),
-}
-
-
-def sampler_for(object_name: str) -> GraspSampler:
-    """The sampler tuned for one of the six objects; the default for others."""
-    return GraspSampler(**_OBJECT_RANGES.get(object_name, {}))
 
 
 @dataclasses.dataclass

@@ -29,7 +29,7 @@ import numpy as np
 import tqdm
 
 from synergy_suite import fileio
-from synergy_suite.data import contactdb, datasets, grasps
+from synergy_suite.data import contactdb, datasets, grasps, set_back
 from synergy_suite.tasks import objects, physics as physics_lib
 
 CHUNK_FORMAT_VERSION = 2  # 2: finger commands
@@ -55,6 +55,8 @@ class GenerationConfig:
     # The physics scene grasps are tested in (tasks/physics.py); part of the chunk key,
     # since whether a grasp holds depends on it.
     physics: str = physics_lib.DEFAULT_SCENE
+    # Each object's set-back band, chosen by trial before its chunks (data/set_back.py).
+    pilot: set_back.Pilot = set_back.Pilot()
 
     def __post_init__(self):
         unknown = sorted(set(self.objects) - set(objects.NAMES))
@@ -63,11 +65,14 @@ class GenerationConfig:
         if self.target_grasps < 2 or self.chunk_size < 1 or self.max_attempts < self.chunk_size:
             raise ValueError("need target_grasps >= 2, chunk_size >= 1 and "
                              "max_attempts >= chunk_size")
+        if self.max_attempts > set_back.MAX_DATASET_ATTEMPTS:
+            raise ValueError(f"max_attempts must be at most {set_back.MAX_DATASET_ATTEMPTS} "
+                             "(the set-back pilot's seeds lie beyond)")
         physics_lib.get(self.physics)
 
-    def chunk_key(self, object_name: str) -> str:
+    def chunk_key(self, object_name: str, band) -> str:
         """What a chunk's contents depend on; a chunk made otherwise is refused."""
-        sampler = dataclasses.asdict(grasps.sampler_for(object_name))
+        sampler = dataclasses.asdict(set_back.sampler(band))
         return json.dumps(dict(object=object_name, seed=self.seed, chunk_size=self.chunk_size,
                                sampler=sampler, physics=self.physics), sort_keys=True)
 
@@ -94,10 +99,32 @@ def object_mesh(object_name: str):
     return grasps.densified_mesh(objects.make(object_name))
 
 
+def band_path(out, object_name: str) -> pathlib.Path:
+    return pathlib.Path(out) / "grasps" / object_name / set_back.FILE_NAME
+
+
+def chosen_band(out, object_name: str, config: GenerationConfig):
+    """The set-back band the pilot chose for `object_name` under `out`, or None."""
+    try:
+        chosen = set_back.read(band_path(out, object_name), config.pilot, config.seed,
+                               config.physics)
+    except set_back.PilotError as e:
+        raise GenerationError(str(e)) from e
+    return None if chosen is None else chosen["band"]
+
+
+def run_pilot_band(object_name: str, band: int, config: GenerationConfig) -> int:
+    """Kept grasps of the pilot's attempts in band number `band`."""
+    env, mesh = attempt_environment(object_name, config.physics)
+    return set_back.kept_in_band(env, mesh, config.pilot.bands[band],
+                                 config.pilot.seeds(config.seed, band))
+
+
 def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> dict:
     """Attempts one chunk of seeds and writes its kept grasps; returns its summary."""
     env, mesh = attempt_environment(object_name, config.physics)
-    sampler = grasps.sampler_for(object_name)
+    band = chosen_band(out, object_name, config)
+    sampler = set_back.sampler(band)
     start = time.process_time()
     seeds = [attempt_seed(config, chunk * config.chunk_size + k)
              for k in range(config.chunk_size)]
@@ -105,7 +132,7 @@ def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> di
             if r is not None]
     counts = np.array([len(r.contact_points) for r in kept], np.int64)
     arrays = dict(
-        format_version=np.int64(CHUNK_FORMAT_VERSION), key=np.str_(config.chunk_key(object_name)),
+        format_version=np.int64(CHUNK_FORMAT_VERSION), key=np.str_(config.chunk_key(object_name, band)),
         attempted=np.int64(len(seeds)), cpu_seconds=np.float64(time.process_time() - start),
         seeds=np.array([r.seed for r in kept], np.int64),
         joint_angles=np.array([r.joint_angles for r in kept], np.float32).reshape(-1, 22),
@@ -122,7 +149,7 @@ def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> di
     return dict(kept=len(kept), attempted=len(seeds))
 
 
-def read_chunk(path, config: GenerationConfig, object_name: str) -> dict:
+def read_chunk(path, config: GenerationConfig, object_name: str, band) -> dict:
     """A chunk's arrays, checked against the config that asks for them."""
     try:
         with np.load(path, allow_pickle=False) as data:
@@ -134,7 +161,7 @@ def read_chunk(path, config: GenerationConfig, object_name: str) -> dict:
         raise GenerationError(f"{path}: chunk format {chunk.get('format_version')}, "
                               f"expected {CHUNK_FORMAT_VERSION}; regenerate into a new "
                               "output directory")
-    if str(chunk["key"]) != config.chunk_key(object_name):
+    if str(chunk["key"]) != config.chunk_key(object_name, band):
         raise GenerationError(f"{path}: made with other settings (seed, chunk size or "
                               "sampler); use another output directory")
     return chunk
@@ -143,8 +170,13 @@ def read_chunk(path, config: GenerationConfig, object_name: str) -> dict:
 def _done_chunks(out, object_name, config) -> Dict[int, dict]:
     folder = pathlib.Path(out) / "grasps" / object_name
     found = {}
-    for path in sorted(folder.glob("chunk_*.npz")):
-        chunk = read_chunk(path, config, object_name)
+    band = chosen_band(out, object_name, config)
+    chunks = sorted(folder.glob("chunk_*.npz"))
+    if chunks and band is None:
+        raise GenerationError(f"{folder}: grasp chunks without the {set_back.FILE_NAME} "
+                              "they were made with; use another output directory")
+    for path in chunks:
+        chunk = read_chunk(path, config, object_name, band)
         found[int(path.stem.split("_")[1])] = dict(kept=len(chunk["seeds"]),
                                                    attempted=int(chunk["attempted"]))
     return found
@@ -166,8 +198,70 @@ def _object_finished(done, config) -> bool:
             or contiguous * config.chunk_size >= config.max_attempts)
 
 
+def _run_pilots(out, config: GenerationConfig, pool, progress: bool) -> None:
+    """Chooses the set-back band of every object that has none under `out` yet."""
+    names = [n for n in config.objects if chosen_band(out, n, config) is None]
+    jobs = [(n, band) for n in names for band in range(len(config.pilot.bands))]
+    if not jobs:
+        return
+    bar = tqdm.tqdm(total=len(jobs), desc=f"set-back pilot ({config.pilot.attempts} "
+                    "attempts per band)", unit="band", disable=not progress)
+    if pool is None:
+        kept = {}
+        for job in jobs:
+            kept[job] = run_pilot_band(*job, config)
+            bar.update(1)
+    else:
+        futures = {pool.submit(run_pilot_band, *job, config): job for job in jobs}
+        for _ in concurrent.futures.as_completed(futures):
+            bar.update(1)
+        kept = {job: future.result() for future, job in futures.items()}
+    bar.close()
+    for name in names:
+        counts = [kept[(name, band)] for band in range(len(config.pilot.bands))]
+        band_path(out, name).parent.mkdir(parents=True, exist_ok=True)
+        set_back.write(band_path(out, name), config.pilot, config.seed, config.physics, counts)
+
+
+def _pool(config: GenerationConfig):
+    return concurrent.futures.ProcessPoolExecutor(
+        config.workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def choose_bands(out, config: GenerationConfig, progress: bool = True) -> Dict[str, dict]:
+    """The set-back pilot alone: each object's band and kept counts (its set_back.json)."""
+    if config.workers <= 0:
+        _run_pilots(out, config, None, progress)
+    else:
+        with _pool(config) as pool:
+            _run_pilots(out, config, pool, progress)
+    return {name: set_back.read(band_path(out, name), config.pilot, config.seed,
+                                config.physics) for name in config.objects}
+
+
+def pilot_table(config: GenerationConfig, chosen: Dict[str, dict]) -> str:
+    """Markdown: the grasps each candidate band kept in the pilot, and the choice."""
+    bands = ["-".join(f"{100 * v:g}" for v in band) for band in config.pilot.bands]
+    lines = [f"| object | {' | '.join(bands)} | chosen (cm) |",
+             "|---" * (len(bands) + 2) + "|"]
+    for name, c in chosen.items():
+        band = "-".join(f"{100 * v:g}" for v in c["band"])
+        lines.append(f"| {name} | {' | '.join(str(k) for k in c['kept'])} | {band} |")
+    return "\n".join(lines) + "\n"
+
+
 def generate(out, config: GenerationConfig, progress: bool = True) -> Dict[str, dict]:
-    """Runs (or resumes) grasp generation for every object of `config`."""
+    """Runs (or resumes) grasp generation for every object of `config`: the set-back
+    pilot of each object, then its chunks."""
+    if config.workers <= 0:
+        _run_pilots(out, config, None, progress)
+        return _generate_chunks(out, config, None, progress)
+    with _pool(config) as pool:
+        _run_pilots(out, config, pool, progress)
+        return _generate_chunks(out, config, pool, progress)
+
+
+def _generate_chunks(out, config: GenerationConfig, pool, progress: bool):
     done = {name: _done_chunks(out, name, config) for name in config.objects}
     max_chunks = config.max_attempts // config.chunk_size
     next_chunk = {name: 0 for name in config.objects}
@@ -199,21 +293,19 @@ def generate(out, config: GenerationConfig, progress: bool = True) -> Dict[str, 
         bar.set_postfix_str(" ".join(f"{n[:5]}={min(_prefix_kept(done[n]), config.target_grasps)}"
                                      for n in config.objects))
 
-    if config.workers <= 0:
+    if pool is None:
         while (job := next_job()) is not None:
             record(*job, run_chunk(out, *job, config))
     else:
-        context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=context) as pool:
-            while True:
-                while len(in_flight) < config.workers and (job := next_job()) is not None:
-                    in_flight[pool.submit(run_chunk, out, *job, config)] = job
-                if not in_flight:
-                    break
-                finished, _ = concurrent.futures.wait(
-                    in_flight, return_when=concurrent.futures.FIRST_COMPLETED)
-                for future in finished:
-                    record(*in_flight.pop(future), future.result())
+        while True:
+            while len(in_flight) < config.workers and (job := next_job()) is not None:
+                in_flight[pool.submit(run_chunk, out, *job, config)] = job
+            if not in_flight:
+                break
+            finished, _ = concurrent.futures.wait(
+                in_flight, return_when=concurrent.futures.FIRST_COMPLETED)
+            for future in finished:
+                record(*in_flight.pop(future), future.result())
     bar.close()
     return {name: generation_stats(out, name, config) for name in config.objects}
 
@@ -229,7 +321,7 @@ def kept_grasps(out, object_name: str, config: GenerationConfig) -> dict:
     while (path := chunk_path(out, object_name, chunk)).exists():
         if sum(len(p["seeds"]) for p in parts) >= config.target_grasps:
             break
-        part = read_chunk(path, config, object_name)
+        part = read_chunk(path, config, object_name, chosen_band(out, object_name, config))
         parts.append(part)
         attempted += int(part["attempted"])
         cpu += float(part["cpu_seconds"])
@@ -258,7 +350,8 @@ def distinct_count(joint_angles: np.ndarray, resolution: float = 0.01) -> int:
 def generation_stats(out, object_name: str, config: GenerationConfig) -> dict:
     grasp_set = kept_grasps(out, object_name, config)
     kept = len(grasp_set["seeds"])
-    return dict(object=object_name, attempted=grasp_set["attempted"], kept=kept,
+    return dict(object=object_name, set_back=list(chosen_band(out, object_name, config)),
+                attempted=grasp_set["attempted"], kept=kept,
                 kept_rate=kept / grasp_set["attempted"],
                 distinct=distinct_count(grasp_set["joint_angles"]),
                 precision=int(grasp_set["precision"].sum()),
@@ -352,10 +445,12 @@ def write_stats(out, stats: List[dict], wall_seconds: Optional[float] = None) ->
     out = pathlib.Path(out)
     fileio.atomic_write(out / "stats.json", json.dumps(
         dict(objects=stats, wall_seconds=wall_seconds), indent=2).encode())
-    lines = ["| object | attempted | kept (held through lift and shake) | kept % | distinct "
-             "| precision | CPU s |", "|---|---|---|---|---|---|---|"]
+    lines = ["| object | set-back band (pilot) cm | attempted | kept (held through lift and "
+             "shake) | kept % | distinct | precision | CPU s |",
+             "|---|---|---|---|---|---|---|---|"]
     for s in stats:
-        lines.append(f"| {s['object']} | {s['attempted']} | {s['kept']} | "
+        band = "-".join(f"{100 * v:g}" for v in s["set_back"])
+        lines.append(f"| {s['object']} | {band} | {s['attempted']} | {s['kept']} | "
                      f"{100 * s['kept_rate']:.1f} | {s['distinct']} | {s['precision']} | "
                      f"{s['cpu_seconds']} |")
     if wall_seconds is not None:

@@ -106,12 +106,35 @@ class RelocatePlan:
                                  "grasp-aligned plan (align_yaw=True)")
 
     @classmethod
-    def grasp_aligned(cls, object_name: str, **overrides) -> "RelocatePlan":
-        """The plan that presents the hand as the grasp data saw it: the object's
-        own set-back (the middle of its synthesis band) and the yaw turned."""
-        from synergy_suite.data import grasps  # the synthesis owns the per-object bands
-        low, high = grasps.sampler_for(object_name).set_back
-        return cls(**{"set_back": (low + high) / 2, "align_yaw": True, **overrides})
+    def grasp_aligned(cls, set_back: float, **overrides) -> "RelocatePlan":
+        """The plan that presents the hand as the grasp data saw it: set back as the
+        object's grasp attempts were (grasp_data_set_back) and the yaw turned."""
+        return cls(**{"set_back": float(set_back), "align_yaw": True, **overrides})
+
+
+def grasp_data_set_back(env, progress: bool = False) -> float:
+    """The middle of the set-back band of the grasp data of `env`'s object.
+
+    Read from the synergy bundle the grasp data made (the action space's own, else
+    the package's for this object), where it records the band; else the set-back
+    pilot (data/set_back.py) chooses it now on `env`, which takes about a minute.
+    """
+    from tqdm import tqdm
+
+    from synergy_suite.data import grasps, set_back
+    from synergy_suite.models import decoder as decoder_lib  # NumPy only
+    name = env.task.prop.mjcf_model.model
+    for folder in (getattr(env.task.action_space, "bundle_dir", None),
+                   decoder_lib.default_bundle_dir(name)):
+        band = None if folder is None else set_back.recorded_band(folder)
+        if band is not None:
+            return (band[0] + band[1]) / 2
+    pilot, mesh = set_back.Pilot(), grasps.densified_mesh(env.task.prop)
+    kept = [set_back.kept_in_band(env, mesh, band, pilot.seeds(0, i)) for i, band in tqdm(
+        list(enumerate(pilot.bands)), desc=f"set-back pilot, {name}", unit="band",
+        disable=not progress)]
+    low, high = set_back.choose(pilot, kept)
+    return (low + high) / 2
 
 
 def grasp_synergy_size(action_space) -> int:

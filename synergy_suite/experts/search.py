@@ -181,7 +181,7 @@ def candidate_plans(env, search: Search = SEARCH) -> List[Dict]:
         size = plans.grasp_synergy_size(space)
         grid = [tuple(p) for p in itertools.product(search.levels, repeat=size)]
     arm = dict(gravity_compensation=True)
-    aligned = plans.RelocatePlan.grasp_aligned(env.task.prop.mjcf_model.model, **arm)
+    aligned = plans.RelocatePlan.grasp_aligned(plans.grasp_data_set_back(env), **arm)
     level = dataclasses.replace(aligned, level_turn=True, wrist_turn=True,
                                 world_set_back=True)
     geometries = {

@@ -22,7 +22,7 @@ from typing import Dict, Optional, Sequence
 import numpy as np
 
 from synergy_suite import fileio
-from synergy_suite.data import datasets, synthesis
+from synergy_suite.data import datasets, set_back, synthesis
 from synergy_suite.models import metrics, pca, regressor, synergy, training
 from synergy_suite.tasks import adroit
 
@@ -160,7 +160,9 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
         joint_std=joint_std, info=dict(objective=config.cnf.objective,
                                        cnf_iterations=config.cnf.iterations,
                                        regressor_iterations=config.regressor.iterations,
-                                       regressor_target=config.regressor_target))
+                                       regressor_target=config.regressor_target,
+                                       grasp_set_back=_grasp_band(config, object_name),
+                                       grasp_set_back_chosen_by="pilot"))
     synergy.save(folder / "bundle", bundle)
     row = dict(object=object_name, z_dim=z_dim, target=config.regressor_target,
                per_joint_error_percent=errors.tolist(),
@@ -176,6 +178,13 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
 
 class WorkdirMismatch(ValueError):
     """A workdir whose finished pieces were built with other settings."""
+
+
+def _grasp_band(config: BuildConfig, object_name: str):
+    """The set-back band the object's grasp data were made in (None: not recorded), kept
+    in the bundle so that scripted plans present the hand as the data did."""
+    band = set_back.stored_band(synthesis.band_path(config.data_dir, object_name))
+    return None if band is None else list(band)
 
 
 def _check_target(row, config: BuildConfig, folder):

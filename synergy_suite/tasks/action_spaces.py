@@ -119,6 +119,7 @@ class _SynergyBase(ActionSpace):
         directory = (decoder_lib.default_bundle_dir(object_name) if synergy_dir is None
                      else _bundle_in(synergy_dir, object_name))
         self.decoder = decoder_lib.load_decoder(directory, object_name)
+        self.bundle_dir = directory
         super().__init__(control_ranges, actuator_names)
         self._finger_low = self._low[ARM_AND_WRIST:]
         self._finger_high = self._high[ARM_AND_WRIST:]

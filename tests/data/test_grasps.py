@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 from synergy_suite import tasks
-from synergy_suite.data import grasps
+from synergy_suite.data import grasps, set_back
 from synergy_suite.tasks import adroit
+
+APPLE_BAND = (0.03, 0.05)  # m, the set-back band of the apple's shipped grasp data
 
 
 @pytest.fixture(scope="module")
@@ -18,7 +20,7 @@ def apple():
 @pytest.fixture(scope="module")
 def kept(apple):
     env, mesh = apple
-    sampler = grasps.sampler_for("apple")
+    sampler = set_back.sampler(APPLE_BAND)
     records = [grasps.attempt(env, seed, sampler, mesh=mesh) for seed in range(12)]
     return [r for r in records if r is not None]
 
@@ -53,7 +55,7 @@ def test_records_keep_the_commands_that_held_the_grasp(apple, kept):
 
 def test_holding_with_the_angles_replays_the_same_grasp(apple, kept):
     env, mesh = apple
-    sampler = grasps.sampler_for("apple")
+    sampler = set_back.sampler(APPLE_BAND)
     with pytest.raises(ValueError, match="hold_with must be one of"):
         grasps.attempt(env, kept[0].seed, sampler, mesh=mesh, hold_with="squeeze")
     # Up to the lift the attempt is the same, so a grasp that still holds records
@@ -81,7 +83,7 @@ def test_contact_map_is_high_where_the_hand_touches(kept, apple):
 
 def test_an_attempt_is_deterministic_for_its_seed(apple, kept):
     env, mesh = apple
-    sampler = grasps.sampler_for("apple")
+    sampler = set_back.sampler(APPLE_BAND)
     again = grasps.attempt(env, kept[0].seed, sampler, mesh=mesh)
     np.testing.assert_array_equal(again.joint_angles, kept[0].joint_angles)
     np.testing.assert_array_equal(again.finger_commands, kept[0].finger_commands)

@@ -6,11 +6,12 @@ import os
 import numpy as np
 import pytest
 
-from synergy_suite.data import datasets, synthesis
+from synergy_suite.data import datasets, set_back, synthesis
 
 CONFIG = synthesis.GenerationConfig(objects=("apple",), target_grasps=4, max_attempts=40,
                                     chunk_size=4, workers=0, contact_clouds=6,
-                                    haptic_pairs=10, num_points=256)
+                                    haptic_pairs=10, num_points=256,
+                                    pilot=set_back.Pilot(attempts=3))
 
 
 @pytest.fixture(scope="module")
@@ -28,6 +29,42 @@ def test_generation_keeps_the_target_and_counts_attempts(built):
     chunks = sorted((out / "grasps" / "apple").glob("chunk_*.npz"))
     assert len(chunks) * CONFIG.chunk_size >= stats["attempted"]
     assert not list((out / "grasps" / "apple").glob(".*tmp*"))  # no temp files left
+
+
+def test_the_pilot_chooses_the_band_that_kept_most_and_the_chunks_use_it(built):
+    out, stats = built
+    chosen = set_back.read(synthesis.band_path(out, "apple"), CONFIG.pilot, CONFIG.seed,
+                           CONFIG.physics)
+    assert len(chosen["kept"]) == len(CONFIG.pilot.bands)
+    assert chosen["band"] == set_back.choose(CONFIG.pilot, chosen["kept"])
+    assert tuple(stats["set_back"]) == chosen["band"]
+    # Its attempts are the recorded counts, on seeds no chunk uses.
+    env, mesh = synthesis.attempt_environment("apple")
+    band = CONFIG.pilot.bands[0]
+    assert set_back.kept_in_band(env, mesh, band, CONFIG.pilot.seeds(0, 0)) == chosen["kept"][0]
+    assert not set(CONFIG.pilot.seeds(0, 0)) & {
+        synthesis.attempt_seed(CONFIG, i) for i in range(CONFIG.max_attempts)}
+    assert synthesis.kept_grasps(out, "apple", CONFIG)["seeds"].size == 4
+
+
+def test_a_pilot_choice_breaks_ties_towards_the_earlier_band_and_refuses_bad_files(tmp_path):
+    pilot = set_back.Pilot()
+    assert pilot.bands[0] == (0.01, 0.03) and pilot.bands[-1] == (0.07, 0.09)
+    assert set_back.choose(pilot, [3, 7, 7, 1, 0, 0, 0]) == pilot.bands[1]
+    with pytest.raises(ValueError, match="2 counts for 7 bands"):
+        set_back.choose(pilot, [1, 2])
+    with pytest.raises(ValueError, match="at least one attempt"):
+        set_back.Pilot(attempts=0)
+    path = tmp_path / set_back.FILE_NAME
+    assert set_back.read(path, pilot, 0, "fast") is None
+    set_back.write(path, pilot, 0, "fast", [0, 1, 2, 3, 0, 0, 0])
+    assert set_back.read(path, pilot, 0, "fast")["band"] == pilot.bands[3]
+    with pytest.raises(set_back.PilotError, match="another pilot"):
+        set_back.read(path, set_back.Pilot(attempts=5), 0, "fast")
+    path.write_text("{broken")
+    with pytest.raises(set_back.PilotError, match="not a readable set-back file"):
+        set_back.read(path, pilot, 0, "fast")
+    assert path.read_text() == "{broken"
 
 
 def test_rerun_skips_finished_chunks(built):
@@ -58,8 +95,11 @@ def test_corrupt_or_foreign_chunks_are_refused(built, tmp_path):
     import shutil
     shutil.copytree(out / "grasps", tmp_path / "grasps")
     other = dataclasses.replace(CONFIG, seed=1)
-    with pytest.raises(synthesis.GenerationError, match="other settings"):
+    with pytest.raises(synthesis.GenerationError, match="set_back.json: chosen by another pilot"):
         synthesis.generate(tmp_path, other, progress=False)
+    wider = dataclasses.replace(CONFIG, chunk_size=8, max_attempts=80)
+    with pytest.raises(synthesis.GenerationError, match="other settings"):
+        synthesis.generate(tmp_path, wider, progress=False)
     path = tmp_path / "grasps" / "apple" / "chunk_00000.npz"
     path.write_bytes(b"not a chunk")
     with pytest.raises(synthesis.GenerationError, match="chunk_00000.npz"):

@@ -10,6 +10,8 @@ from synergy_suite import evaluation, tasks
 from synergy_suite.experts import plans
 from synergy_suite.tasks import adroit, kinematics
 
+HAMMER_SET_BACK = 0.08  # m, the middle of the band of the hammer's shipped grasp data
+
 
 def _evaluate(space, episodes, seed=0, name="relocate_apple"):
     env = tasks.load(name, seed=seed, action_space=space)
@@ -149,7 +151,7 @@ def _palm_axes(env, policy):
 
 
 def test_wrist_turn_gives_wrj1_what_its_range_allows_and_arry_the_rest():
-    plan = plans.RelocatePlan.grasp_aligned("hammer", wrist_turn=True)
+    plan = plans.RelocatePlan.grasp_aligned(HAMMER_SET_BACK, wrist_turn=True)
     low, high = None, None
     for seed in range(6):
         env, policy, full = _first_plan(plan, seed)
@@ -170,7 +172,7 @@ def test_wrist_turn_gives_wrj1_what_its_range_allows_and_arry_the_rest():
 
 
 def test_level_turn_turns_the_palm_about_the_vertical_only_and_further_than_arry():
-    plain = plans.RelocatePlan.grasp_aligned("hammer", gravity_compensation=True)
+    plain = plans.RelocatePlan.grasp_aligned(HAMMER_SET_BACK, gravity_compensation=True)
     level = dataclasses.replace(plain, level_turn=True, wrist_turn=True, world_set_back=True)
     reached = []
     for seed in range(6):  # the same episodes under both plans
@@ -194,7 +196,7 @@ def test_level_turn_turns_the_palm_about_the_vertical_only_and_further_than_arry
 
 
 def test_world_set_back_sets_the_grasp_point_straight_behind_the_object():
-    aligned = plans.RelocatePlan.grasp_aligned("hammer", level_turn=True)
+    aligned = plans.RelocatePlan.grasp_aligned(HAMMER_SET_BACK, level_turn=True)
     world = dataclasses.replace(aligned, world_set_back=True)
     for seed in range(3):  # the same episode under both plans
         _, turned, _ = _first_plan(aligned, seed)
@@ -211,7 +213,7 @@ def test_a_level_turn_lifts_the_hammer_where_arry_alone_fails():
     # put 5 cm ahead with the hand's turn at -60 degrees, elliptic cones: the level
     # turn relocates it, the plain grasp-aligned plan does not.
     plain = plans.RelocatePlan.grasp_aligned(
-        "hammer", gravity_compensation=True, grasp_depth=0.02,
+        HAMMER_SET_BACK, gravity_compensation=True, grasp_depth=0.02,
         grasp_synergy=(0.0, 0.0, 0.0, 1.0))
     level = dataclasses.replace(plain, level_turn=True, wrist_turn=True,
                                 world_set_back=True)

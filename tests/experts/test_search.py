@@ -185,7 +185,7 @@ def test_grasp_yaw_lays_the_object_across_the_fingers(yaw, expected):
 
 def test_the_aligned_plan_turns_the_hand_to_the_object():
     env = _env("joints", time_limit=60)
-    plan = plans.RelocatePlan.grasp_aligned("banana")
+    plan = plans.RelocatePlan.grasp_aligned(plans.grasp_data_set_back(env))
     policy = plans.ScriptedRelocatePolicy(env, plan)
     arry = list(env.task.hand.arm_joints).index(
         next(j for j in env.task.hand.arm_joints if j.name == "ARRy"))

@@ -24,7 +24,7 @@ def data_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("data")
     result = _run("build_datasets.py", "--objects=apple", f"--out={out}", "--target_grasps=4",
                   "--chunk_size=4", "--workers=0", "--contact_clouds=10", "--haptic_pairs=12",
-                  "--num_points=128", "--nofigures")
+                  "--num_points=128", "--pilot_attempts=1", "--nofigures")
     assert result.returncode == 0, result.stderr
     assert "| apple |" in result.stdout
     return out

@@ -157,7 +157,7 @@ def test_eval_runs_the_grasp_aligned_scripted_plan_with_overrides():
             "grasp_synergy=(-1.0,0.0,1.0,0.0)  episodes 2") in line
     env = tasks.load("relocate_hammer", action_space="synergy", seed=4, time_limit=60)
     plan = plans.RelocatePlan.grasp_aligned(
-        "hammer", gravity_compensation=True, grasp_synergy=(-1.0, 0.0, 1.0, 0.0))
+        plans.grasp_data_set_back(env), gravity_compensation=True, grasp_synergy=(-1.0, 0.0, 1.0, 0.0))
     expected = evaluation.evaluate(env, plans.ScriptedRelocatePolicy(env, plan),
                                    episodes=2, progress=False)
     assert line.endswith(expected.summary())
