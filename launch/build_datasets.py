@@ -1,6 +1,7 @@
 """Build the contact-map and haptic-map datasets by synthesizing grasps in MuJoCo.
 
     python launch/build_datasets.py --objects=all --out=data
+    python launch/build_datasets.py --mesh=mug.stl --scale=0.001 --out=data
 
 Writes OUT/grasps/<object>/set_back.json (the set-back band its pilot chose),
 OUT/grasps/<object>/chunk_*.npz (kept grasps, resumable: a rerun skips
@@ -16,10 +17,12 @@ from absl import app, flags
 
 from synergy_suite import cli
 from synergy_suite.data import set_back, synthesis
+from synergy_suite import tasks
 from synergy_suite.tasks import objects
 
 _OBJECTS = flags.DEFINE_string("objects", "all",
                                f"'all' or a comma list of {', '.join(objects.NAMES)}.")
+_MESH_OBJECT = cli.define_mesh_flags()
 _OUT = flags.DEFINE_string("out", "data", "Output directory.")
 _TARGET = flags.DEFINE_integer("target_grasps", 300, "Kept grasps per object.")
 _MAX_ATTEMPTS = flags.DEFINE_integer("max_attempts", 3000, "Attempt limit per object.")
@@ -46,6 +49,18 @@ def parse_objects(value: str):
         raise app.UsageError(str(e)) from e
 
 
+def chosen_objects():
+    """--objects, and the --mesh object: with --mesh alone, that object only."""
+    try:
+        mesh = _MESH_OBJECT()
+    except (ValueError, tasks.MeshError) as e:
+        raise app.UsageError(str(e)) from e
+    if mesh is None:
+        return parse_objects(_OBJECTS.value)
+    built_in = parse_objects(_OBJECTS.value) if flags.FLAGS["objects"].present else ()
+    return tuple(built_in) + (mesh,)
+
+
 def _write_pilot_report(path, table: str, wall: float) -> None:
     import sys
 
@@ -64,12 +79,19 @@ def main(argv):
     del argv
     try:
         config = synthesis.GenerationConfig(
-            objects=parse_objects(_OBJECTS.value), target_grasps=_TARGET.value,
+            objects=chosen_objects(), target_grasps=_TARGET.value,
             max_attempts=_MAX_ATTEMPTS.value, chunk_size=_CHUNK.value, workers=_WORKERS.value,
             seed=_SEED.value, contact_clouds=_CONTACT.value, haptic_pairs=_HAPTIC.value,
             num_points=_POINTS.value, pilot=set_back.Pilot(attempts=_PILOT.value))
     except ValueError as e:
         raise app.UsageError(str(e))
+    try:
+        _build(config)
+    except (synthesis.GenerationError, set_back.PilotError) as e:
+        raise app.UsageError(str(e)) from e  # a file on disk that cannot be used: named
+
+
+def _build(config):
     start = time.time()
     if _PILOT_ONLY.value:
         table = synthesis.pilot_table(config, synthesis.choose_bands(_OUT.value, config))
@@ -86,13 +108,15 @@ def main(argv):
         from synergy_suite.data import figures
         try:
             images, clouds = {}, {}
-            for name in config.objects:
-                grasp_set = synthesis.kept_grasps(_OUT.value, name, config)
+            for obj in config.objects:
+                name = synthesis.label(obj)
+                grasp_set = synthesis.kept_grasps(_OUT.value, obj, config)
                 images[name] = figures.render_grasps(
-                    name, grasp_set["seeds"][:3], synthesis.chosen_band(_OUT.value, name, config))
-                clouds[name] = (synthesis.object_mesh(name).vertices,
+                    obj, grasp_set["seeds"][:3], synthesis.chosen_band(_OUT.value, obj, config))
+                clouds[name] = (synthesis.object_mesh(obj).vertices,
                                 grasp_set["contact_maps"][0].astype(float))
-            figures.grasp_sheet(f"{_OUT.value}/grasps.png", config.objects, images, clouds)
+            figures.grasp_sheet(f"{_OUT.value}/grasps.png",
+                                [synthesis.label(o) for o in config.objects], images, clouds)
             print(f"wrote {_OUT.value}/grasps.png")
         except Exception as e:  # rendering needs EGL/OSMesa; the datasets are already written
             print(f"figures skipped: {type(e).__name__}: {e}")

@@ -2,6 +2,7 @@
 
     python launch/build_datasets.py --objects=all --out=data        # first
     python launch/build_synergy.py --data=data --workdir=runs/synergy
+    python launch/build_synergy.py --data=data --workdir=runs/synergy --mesh=mug.stl --scale=0.001
 
 Writes under --workdir: per object and z the CNF checkpoint (resumed by a
 rerun), its Table 1 row and, for --regressor_z_dims, the regressor errors and a
@@ -23,11 +24,13 @@ from absl import app, flags
 from synergy_suite import cli, fileio
 from synergy_suite.data import datasets, synthesis
 from synergy_suite.models import build, reports, synergy, training
+from synergy_suite import tasks
 from synergy_suite.tasks import objects
 
 _DATA = flags.DEFINE_string("data", "data", "Output directory of build_datasets.py.")
 _WORKDIR = flags.DEFINE_string("workdir", "runs/synergy", "Checkpoints, tables and figures.")
 _OBJECTS = flags.DEFINE_string("objects", "all", "'all' or a comma list of objects.")
+_MESH_OBJECT = cli.define_mesh_flags()
 _Z_DIMS = flags.DEFINE_list("z_dims", ["4", "16", "32"], "Latent sizes for Table 1.")
 _REGRESSOR_Z = flags.DEFINE_list("regressor_z_dims", ["4"], "Latent sizes given a regressor "
                                  "and a bundle.")
@@ -52,9 +55,16 @@ _EXPORT = flags.DEFINE_bool("export_pretrained", False, "Copy the z=4 bundles in
 
 def config_from_flags() -> build.BuildConfig:
     try:
-        names = objects.parse_names(_OBJECTS.value)
-    except ValueError as e:
+        mesh = _MESH_OBJECT()
+        names = (objects.parse_names(_OBJECTS.value)
+                 if mesh is None or flags.FLAGS["objects"].present else ())
+    except (ValueError, tasks.MeshError) as e:
         raise app.UsageError(str(e)) from e
+    if mesh is not None:
+        if _EXPORT.value:
+            raise app.UsageError("--export_pretrained ships built-in objects only; a --mesh "
+                                 "bundle stays in --workdir (give it as --synergy_dir)")
+        names = tuple(names) + (mesh.label,)
     try:
         cnf_config = training.CNFTrainConfig(
             objective=_OBJECTIVE.value, iterations=_ITERATIONS.value,
@@ -129,6 +139,10 @@ def main(argv):
             shutil.rmtree(target, ignore_errors=True)
             staging.rename(target)
             print(f"exported {target}")
+    if flags.FLAGS.mesh is not None:  # the mesh's label is the last object
+        label = config.objects[-1]
+        print(f"the bundle of {label}: {workdir / label / 'z4' / 'bundle'} (train with "
+              f"--synergy_dir={workdir / label / 'z4' / 'bundle'})")
     print(f"wall time this run: {wall:.0f} s")
 
 

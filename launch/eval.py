@@ -55,6 +55,10 @@ _POLICY = flags.DEFINE_enum("policy", "random", ["random", "zero", "home", "scri
 _ACTION_SPACE = flags.DEFINE_enum(
     "action_space", None, list(tasks.ACTION_SPACES), "Action space of --task: default "
     "train.py's, synergy (joints for --policy=home). A checkpoint brings its own.")
+_SYNERGY_DIR = flags.DEFINE_string(
+    "synergy_dir", None, "Synergy bundles for --action_space (a bundle, or a folder of "
+    "<object>_z4 bundles; default: the shipped ones). A --mesh needs its own, from "
+    "launch/build_synergy.py --mesh.")
 _EPISODES = flags.DEFINE_integer("episodes", 100, "Episodes per task.")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of the environment and the policy.")
 _TIME_LIMIT = flags.DEFINE_integer("time_limit", 200, "Control steps per episode.")
@@ -319,17 +323,18 @@ def _evaluations():
         mesh = _MESH_OBJECT()
     except (ValueError, tasks.MeshError) as e:
         raise app.UsageError(str(e)) from e
-    default_space = "joints" if _POLICY.value == "home" or mesh is not None else "synergy"
+    default_space = ("joints" if _POLICY.value == "home" or (
+        mesh is not None and not _SYNERGY_DIR.value) else "synergy")
     space = _ACTION_SPACE.value or default_space
     names = [mesh] if mesh is not None else tasks.ALL if _TASK.value == "all" else [_TASK.value]
     for name in names:
         def make(name=name):
             try:
                 env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value,
-                                 action_space=space,
+                                 action_space=space, synergy_dir=_SYNERGY_DIR.value,
                                  contact_cone=_CONTACT_CONE.value or "pyramidal",
                                  physics=_PHYSICS.value or physics.DEFAULT_SCENE)
-            except ValueError as e:  # unknown task, bad time limit: say so, no traceback
+            except ValueError as e:  # unknown task, bad time limit, no bundle: no traceback
                 raise app.UsageError(str(e)) from e
             description = f"policy={_POLICY.value}  action_space={space}"
             if not isinstance(name, str):

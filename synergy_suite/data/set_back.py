@@ -65,15 +65,16 @@ def choose(pilot: Pilot, kept: Sequence[int]) -> Tuple[float, float]:
     return tuple(pilot.bands[best])
 
 
-def key(pilot: Pilot, seed: int, physics: str) -> Dict:
-    """What a pilot's choice depends on (besides the object)."""
+def key(pilot: Pilot, seed: int, physics: str, described=None) -> Dict:
+    """What a pilot's choice depends on; `described`: the object (JSON-able)."""
     return dict(pilot=dataclasses.asdict(pilot), seed=seed, physics=physics,
-                sampler=dataclasses.asdict(grasps.GraspSampler()))
+                sampler=dataclasses.asdict(grasps.GraspSampler()), object=described)
 
 
-def write(path, pilot: Pilot, seed: int, physics: str, kept: Sequence[int]) -> Dict:
+def write(path, pilot: Pilot, seed: int, physics: str, kept: Sequence[int],
+          described=None) -> Dict:
     chosen = dict(band=list(choose(pilot, kept)), kept=[int(k) for k in kept],
-                  key=key(pilot, seed, physics))
+                  key=key(pilot, seed, physics, described))
     fileio.atomic_write(pathlib.Path(path), json.dumps(chosen, indent=1).encode())
     return chosen
 
@@ -100,7 +101,7 @@ def recorded_band(bundle_dir):
     return None if band is None else (float(band[0]), float(band[1]))
 
 
-def read(path, pilot: Pilot, seed: int, physics: str):
+def read(path, pilot: Pilot, seed: int, physics: str, described=None):
     """The choice kept at `path` by the same pilot; None if there is none yet."""
     path = pathlib.Path(path)
     if not path.exists():
@@ -112,9 +113,9 @@ def read(path, pilot: Pilot, seed: int, physics: str):
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise PilotError(f"{path}: not a readable set-back file ({e}); delete it to run "
                          "the pilot again") from e
-    if json.loads(json.dumps(key(pilot, seed, physics))) != stored_key:
-        raise PilotError(f"{path}: chosen by another pilot (bands, attempts, seed, physics "
-                         "or sampler); use another output directory")
+    if json.loads(json.dumps(key(pilot, seed, physics, described))) != stored_key:
+        raise PilotError(f"{path}: chosen by another pilot (object, bands, attempts, seed, "
+                         "physics or sampler); use another output directory")
     if len(band) != 2:
         raise PilotError(f"{path}: a band needs two numbers, got {chosen['band']}")
     return dict(chosen, band=band)

@@ -23,7 +23,7 @@ import json
 import multiprocessing
 import pathlib
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 import tqdm
@@ -31,6 +31,7 @@ import tqdm
 from synergy_suite import fileio
 from synergy_suite.data import contactdb, datasets, grasps, set_back
 from synergy_suite.tasks import objects, physics as physics_lib
+from synergy_suite.tasks.mesh_object import MeshObject
 
 CHUNK_FORMAT_VERSION = 2  # 2: finger commands
 
@@ -41,7 +42,8 @@ class GenerationError(RuntimeError):
 
 @dataclasses.dataclass(frozen=True)
 class GenerationConfig:
-    objects: Sequence[str] = objects.NAMES
+    # Built-in object names, or tasks.MeshObject descriptions of a user's meshes.
+    objects: Sequence[Union[str, MeshObject]] = objects.NAMES
     target_grasps: int = 300  # kept grasps per object
     max_attempts: int = 3000  # per object; stops an object that rarely holds
     chunk_size: int = 25
@@ -59,7 +61,7 @@ class GenerationConfig:
     pilot: set_back.Pilot = set_back.Pilot()
 
     def __post_init__(self):
-        unknown = sorted(set(self.objects) - set(objects.NAMES))
+        unknown = sorted({o for o in self.objects if isinstance(o, str)} - set(objects.NAMES))
         if unknown:
             raise ValueError(f"unknown objects {unknown}; known: {list(objects.NAMES)}")
         if self.target_grasps < 2 or self.chunk_size < 1 or self.max_attempts < self.chunk_size:
@@ -73,7 +75,7 @@ class GenerationConfig:
     def chunk_key(self, object_name: str, band) -> str:
         """What a chunk's contents depend on; a chunk made otherwise is refused."""
         sampler = dataclasses.asdict(set_back.sampler(band))
-        return json.dumps(dict(object=object_name, seed=self.seed, chunk_size=self.chunk_size,
+        return json.dumps(dict(object=described(object_name), seed=self.seed, chunk_size=self.chunk_size,
                                sampler=sampler, physics=self.physics), sort_keys=True)
 
 
@@ -81,33 +83,49 @@ def attempt_seed(config: GenerationConfig, index: int) -> int:
     return config.seed * 1_000_003 + index
 
 
-def chunk_path(out, object_name: str, chunk: int) -> pathlib.Path:
-    return pathlib.Path(out) / "grasps" / object_name / f"chunk_{chunk:05d}.npz"
+def described(obj):
+    """What an object's grasps depend on (JSON-able): a built-in's name, or a mesh's
+    description without its path (a moved file keeps its grasps; a changed one not)."""
+    if isinstance(obj, str):
+        return obj
+    return dataclasses.asdict(dataclasses.replace(obj, path=""))
+
+
+def label(obj) -> str:
+    """A built-in object's name, or a MeshObject's label: its folder and file names."""
+    return obj if isinstance(obj, str) else obj.label
+
+
+def chunk_path(out, object_name, chunk: int) -> pathlib.Path:
+    return pathlib.Path(out) / "grasps" / label(object_name) / f"chunk_{chunk:05d}.npz"
 
 
 @functools.lru_cache(maxsize=None)
 def attempt_environment(object_name: str, physics: str = physics_lib.DEFAULT_SCENE):
     """One relocate environment and densified mesh per object and scene per process."""
     from synergy_suite import tasks
-    env = tasks.load(f"relocate_{object_name}", seed=0, time_limit=10 ** 6, physics=physics)
+    task = f"relocate_{object_name}" if isinstance(object_name, str) else object_name
+    env = tasks.load(task, seed=0, time_limit=10 ** 6, physics=physics)
     env.reset()
     return env, grasps.densified_mesh(env.task.prop)
 
 
 def object_mesh(object_name: str):
     """The densified mesh the contact maps of `object_name` are defined on."""
-    return grasps.densified_mesh(objects.make(object_name))
+    prop = (objects.make(object_name) if isinstance(object_name, str)
+            else object_name.make_prop())
+    return grasps.densified_mesh(prop)
 
 
 def band_path(out, object_name: str) -> pathlib.Path:
-    return pathlib.Path(out) / "grasps" / object_name / set_back.FILE_NAME
+    return pathlib.Path(out) / "grasps" / label(object_name) / set_back.FILE_NAME
 
 
 def chosen_band(out, object_name: str, config: GenerationConfig):
     """The set-back band the pilot chose for `object_name` under `out`, or None."""
     try:
         chosen = set_back.read(band_path(out, object_name), config.pilot, config.seed,
-                               config.physics)
+                               config.physics, described(object_name))
     except set_back.PilotError as e:
         raise GenerationError(str(e)) from e
     return None if chosen is None else chosen["band"]
@@ -168,7 +186,7 @@ def read_chunk(path, config: GenerationConfig, object_name: str, band) -> dict:
 
 
 def _done_chunks(out, object_name, config) -> Dict[int, dict]:
-    folder = pathlib.Path(out) / "grasps" / object_name
+    folder = pathlib.Path(out) / "grasps" / label(object_name)
     found = {}
     band = chosen_band(out, object_name, config)
     chunks = sorted(folder.glob("chunk_*.npz"))
@@ -220,7 +238,8 @@ def _run_pilots(out, config: GenerationConfig, pool, progress: bool) -> None:
     for name in names:
         counts = [kept[(name, band)] for band in range(len(config.pilot.bands))]
         band_path(out, name).parent.mkdir(parents=True, exist_ok=True)
-        set_back.write(band_path(out, name), config.pilot, config.seed, config.physics, counts)
+        set_back.write(band_path(out, name), config.pilot, config.seed, config.physics, counts,
+                       described(name))
 
 
 def _pool(config: GenerationConfig):
@@ -236,7 +255,7 @@ def choose_bands(out, config: GenerationConfig, progress: bool = True) -> Dict[s
         with _pool(config) as pool:
             _run_pilots(out, config, pool, progress)
     return {name: set_back.read(band_path(out, name), config.pilot, config.seed,
-                                config.physics) for name in config.objects}
+                                config.physics, described(name)) for name in config.objects}
 
 
 def pilot_table(config: GenerationConfig, chosen: Dict[str, dict]) -> str:
@@ -246,7 +265,7 @@ def pilot_table(config: GenerationConfig, chosen: Dict[str, dict]) -> str:
              "|---" * (len(bands) + 2) + "|"]
     for name, c in chosen.items():
         band = "-".join(f"{100 * v:g}" for v in c["band"])
-        lines.append(f"| {name} | {' | '.join(str(k) for k in c['kept'])} | {band} |")
+        lines.append(f"| {label(name)} | {' | '.join(str(k) for k in c['kept'])} | {band} |")
     return "\n".join(lines) + "\n"
 
 
@@ -290,7 +309,7 @@ def _generate_chunks(out, config: GenerationConfig, pool, progress: bool):
     def record(name, chunk, summary):
         done[name][chunk] = summary
         bar.update(1)
-        bar.set_postfix_str(" ".join(f"{n[:5]}={min(_prefix_kept(done[n]), config.target_grasps)}"
+        bar.set_postfix_str(" ".join(f"{label(n)[:5]}={min(_prefix_kept(done[n]), config.target_grasps)}"
                                      for n in config.objects))
 
     if pool is None:
@@ -327,7 +346,7 @@ def kept_grasps(out, object_name: str, config: GenerationConfig) -> dict:
         cpu += float(part["cpu_seconds"])
         chunk += 1
     if not parts:
-        raise GenerationError(f"no grasp chunks for {object_name} under {out}; run "
+        raise GenerationError(f"no grasp chunks for {label(object_name)} under {out}; run "
                               "generation first")
     n = config.target_grasps
     offsets = [np.cumsum(np.concatenate([[0], p["contact_counts"]])) for p in parts]
@@ -350,7 +369,7 @@ def distinct_count(joint_angles: np.ndarray, resolution: float = 0.01) -> int:
 def generation_stats(out, object_name: str, config: GenerationConfig) -> dict:
     grasp_set = kept_grasps(out, object_name, config)
     kept = len(grasp_set["seeds"])
-    return dict(object=object_name, set_back=list(chosen_band(out, object_name, config)),
+    return dict(object=label(object_name), set_back=list(chosen_band(out, object_name, config)),
                 attempted=grasp_set["attempted"], kept=kept,
                 kept_rate=kept / grasp_set["attempted"],
                 distinct=distinct_count(grasp_set["joint_angles"]),
@@ -373,23 +392,24 @@ def assemble(out, object_name: str, config: GenerationConfig) -> Dict[str, pathl
     grasp_set = kept_grasps(out, object_name, config)
     n = len(grasp_set["seeds"])
     if n < config.target_grasps:
-        raise GenerationError(f"{object_name}: only {n} kept grasps in "
+        raise GenerationError(f"{label(object_name)}: only {n} kept grasps in "
                               f"{grasp_set['attempted']} attempts, {config.target_grasps} "
                               "asked for; raise max_attempts")
     mesh = object_mesh(object_name)
     maps = grasp_set["contact_maps"]
     if maps.shape[1] != len(mesh.vertices):
-        raise GenerationError(f"{object_name}: contact maps have {maps.shape[1]} vertices, "
+        raise GenerationError(f"{label(object_name)}: contact maps have {maps.shape[1]} vertices, "
                               f"the mesh {len(mesh.vertices)}; regenerate the grasps")
-    rng = np.random.default_rng([config.seed, objects.NAMES.index(object_name)])
-    source = f"{object_name} grasp"
+    rng = np.random.default_rng([config.seed, _stream(object_name)])
+    name = label(object_name)
+    source = f"{name} grasp"
 
     # Contact maps: distinct grasps first, each cloud under a random rotation.
     order = rng.permutation(n)
     contact = [_clouds(mesh, maps[order[i % n]], 1, rng, 0, config, source)[0]
                for i in range(config.contact_clouds)]
     contact_set = datasets.Dataset(
-        kind="contact_map", object_name=object_name, points=np.stack(contact),
+        kind="contact_map", object_name=name, points=np.stack(contact),
         is_test=datasets.split_mask(config.contact_clouds, 0.1, rng))
 
     # Haptic pairs: per grasp one cloud as grasped, the rest resampled from the same
@@ -407,7 +427,7 @@ def assemble(out, object_name: str, config: GenerationConfig) -> Dict[str, pathl
     ids = np.array(ids, np.int64)
     test_grasps = datasets.split_mask(n, 0.2, rng)
     haptic_set = datasets.Dataset(
-        kind="haptic_map", object_name=object_name, points=np.stack(clouds),
+        kind="haptic_map", object_name=name, points=np.stack(clouds),
         is_test=test_grasps[ids], joint_angles=grasp_set["joint_angles"][ids],
         finger_commands=grasp_set["finger_commands"][ids],
         grasp_ids=grasp_set["seeds"][ids])
@@ -418,8 +438,15 @@ def assemble(out, object_name: str, config: GenerationConfig) -> Dict[str, pathl
     return paths
 
 
-def dataset_path(out, kind: str, object_name: str) -> pathlib.Path:
-    return pathlib.Path(out) / kind / f"{object_name}.npz"
+def _stream(object_name) -> int:
+    """The sampling stream of an object: a built-in's index, a mesh's content hash."""
+    if isinstance(object_name, str):
+        return objects.NAMES.index(object_name)
+    return int(object_name.content_hash[:12] or "0", 16)
+
+
+def dataset_path(out, kind: str, object_name) -> pathlib.Path:
+    return pathlib.Path(out) / kind / f"{label(object_name)}.npz"
 
 
 def assemble_all(out, config: GenerationConfig, progress: bool = True) -> None:

@@ -34,7 +34,7 @@ def test_generation_keeps_the_target_and_counts_attempts(built):
 def test_the_pilot_chooses_the_band_that_kept_most_and_the_chunks_use_it(built):
     out, stats = built
     chosen = set_back.read(synthesis.band_path(out, "apple"), CONFIG.pilot, CONFIG.seed,
-                           CONFIG.physics)
+                           CONFIG.physics, "apple")
     assert len(chosen["kept"]) == len(CONFIG.pilot.bands)
     assert chosen["band"] == set_back.choose(CONFIG.pilot, chosen["kept"])
     assert tuple(stats["set_back"]) == chosen["band"]
@@ -61,6 +61,8 @@ def test_a_pilot_choice_breaks_ties_towards_the_earlier_band_and_refuses_bad_fil
     assert set_back.read(path, pilot, 0, "fast")["band"] == pilot.bands[3]
     with pytest.raises(set_back.PilotError, match="another pilot"):
         set_back.read(path, set_back.Pilot(attempts=5), 0, "fast")
+    with pytest.raises(set_back.PilotError, match="another pilot"):
+        set_back.read(path, pilot, 0, "fast", "banana")  # another object's choice
     path.write_text("{broken")
     with pytest.raises(set_back.PilotError, match="not a readable set-back file"):
         set_back.read(path, pilot, 0, "fast")

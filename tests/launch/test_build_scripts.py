@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from synergy_suite.data import datasets, synthesis
+from synergy_suite.data import datasets, set_back, synthesis
 from synergy_suite.models import synergy
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -89,3 +89,65 @@ def test_build_synergy_can_regress_the_finger_commands(data_dir, tmp_path):
 def test_build_synergy_needs_the_datasets(tmp_path):
     result = _run("build_synergy.py", f"--data={tmp_path}", "--objects=apple")
     assert result.returncode != 0 and "run launch/build_datasets.py" in result.stderr
+
+
+@pytest.fixture(scope="module")
+def can(tmp_path_factory):
+    """A user's mesh: a 7 cm can, written as an STL file."""
+    import trimesh
+    path = tmp_path_factory.mktemp("mesh") / "can.stl"
+    trimesh.creation.cylinder(radius=0.035, height=0.09, sections=32).export(path)
+    return path
+
+
+def _mesh_datasets(can, out):
+    return _run("build_datasets.py", f"--mesh={can}", f"--out={out}", "--target_grasps=2",
+                "--chunk_size=8", "--workers=0", "--contact_clouds=10", "--haptic_pairs=6",
+                "--num_points=128", "--pilot_attempts=2", "--nofigures")
+
+
+def test_build_datasets_takes_a_mesh_and_chooses_its_set_back(can, tmp_path):
+    result = _mesh_datasets(can, tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "| can |" in result.stdout and "| apple |" not in result.stdout  # the mesh alone
+    haptic = datasets.load(synthesis.dataset_path(tmp_path, "haptic_map", "can"))
+    assert haptic.object_name == "can" and haptic.points.shape == (6, 128, 3)
+    chosen = json.loads((tmp_path / "grasps" / "can" / "set_back.json").read_text())
+    assert len(chosen["kept"]) == 7  # every candidate band tried
+    assert tuple(chosen["band"]) == set_back.choose(set_back.Pilot(attempts=2), chosen["kept"])
+    # A changed file is not mixed with the chunks of the old one.
+    import trimesh
+    trimesh.creation.cylinder(radius=0.03, height=0.09, sections=32).export(can.parent / "b.stl")
+    again = _run("build_datasets.py", f"--mesh={can.parent / 'b.stl'}", "--name=can",
+                 f"--out={tmp_path}", "--target_grasps=2", "--chunk_size=8", "--workers=0",
+                 "--pilot_attempts=2", "--nofigures")
+    assert again.returncode != 0 and "Traceback" not in again.stderr
+    assert "set_back.json: chosen by another pilot (object" in again.stderr
+    missing = _run("build_datasets.py", "--mesh=/no/such/mug.stl", f"--out={tmp_path}")
+    assert missing.returncode != 0 and "/no/such/mug.stl" in missing.stderr
+    assert "Traceback" not in missing.stderr
+
+
+@pytest.mark.slow  # minutes of JAX compilation: `pytest -m slow tests` runs it
+def test_a_mesh_goes_from_its_file_to_a_synergy_space_and_an_evaluation(can, tmp_path):
+    data = tmp_path / "data"
+    assert _mesh_datasets(can, data).returncode == 0
+    built = _run("build_synergy.py", f"--data={data}", f"--workdir={tmp_path / 'syn'}",
+                 f"--mesh={can}", "--z_dims=4", "--iterations=52", "--batch_clouds=2",
+                 "--field_points=32", "--eval_clouds=1", "--eval_points=64",
+                 "--regressor_iterations=20")
+    assert built.returncode == 0, built.stderr
+    bundle_dir = tmp_path / "syn" / "can" / "z4" / "bundle"
+    assert f"--synergy_dir={bundle_dir}" in built.stdout
+    bundle = synergy.load(bundle_dir, object_name="can")
+    band = json.loads((data / "grasps" / "can" / "set_back.json").read_text())["band"]
+    assert bundle.info["grasp_set_back"] == band  # the plans present the hand as the data did
+    refused = _run("build_synergy.py", f"--data={data}", f"--mesh={can}", "--export_pretrained")
+    assert refused.returncode != 0 and "ships built-in objects only" in refused.stderr
+    evaluated = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "launch", "eval.py"), f"--mesh={can}",
+         f"--synergy_dir={bundle_dir}", "--policy=scripted", "--scripted_plan=grasp_aligned",
+         "--episodes=1", "--time_limit=20"], capture_output=True, text=True, timeout=600,
+        cwd=ROOT)
+    assert evaluated.returncode == 0, evaluated.stderr
+    assert "relocate_can  policy=scripted  action_space=synergy" in evaluated.stdout
