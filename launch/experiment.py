@@ -2,6 +2,7 @@
 
     python launch/experiment.py                      # six objects x 2 spaces x 3 seeds
     python launch/experiment.py --objects=apple --seeds=0 --out=/tmp/apple
+    python launch/experiment.py --mesh=mug.stl --scale=0.001 --action_spaces=joints
 
 Trains every (object, action space, seed) with the recipe of launch/train.py
 (--recipe; no per-object setting exists) in --workdir, one folder per run: a rerun
@@ -22,7 +23,7 @@ import time
 import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loads
 from absl import app, flags
 
-from synergy_suite import cli, fileio, versions
+from synergy_suite import cli, fileio, tasks, versions
 from synergy_suite.agents import experiment
 from synergy_suite.agents.npg import config as config_lib
 from synergy_suite.tasks import action_spaces, objects, physics
@@ -31,7 +32,9 @@ _OUT = flags.DEFINE_string("out", "results/experiment", "Tables and figures.")
 _WORKDIR = flags.DEFINE_string("workdir", "runs/experiment", "One folder per run.")
 _RECIPE = flags.DEFINE_enum("recipe", config_lib.DEFAULT_RECIPE, list(config_lib.RECIPES),
                             "The recipe of every run (launch/train.py --help).")
-_OBJECTS = flags.DEFINE_list("objects", list(objects.NAMES), "Objects.")
+_OBJECTS = flags.DEFINE_list("objects", list(objects.NAMES), "Objects (with --mesh and no "
+                             "--objects: the mesh alone).")
+_MESH_OBJECT = cli.define_mesh_flags()
 _SPACES = flags.DEFINE_list("action_spaces", ["synergy", "joints"], "Action spaces.")
 _SEEDS = flags.DEFINE_list("seeds", ["0", "1", "2"], "Seeds.")
 _NUM_ACTORS = flags.DEFINE_integer("num_actors", 2, "Actor processes.")
@@ -53,6 +56,11 @@ _FINAL_EPISODES = flags.DEFINE_integer("final_episodes", None, "Final evaluation
 def config_from_flags() -> experiment.ExperimentConfig:
     try:
         objects.check_names(_OBJECTS.value)
+        mesh = _MESH_OBJECT()
+        chosen = (tuple(_OBJECTS.value) if mesh is None or flags.FLAGS["objects"].present
+                  else ())
+        if mesh is not None:
+            chosen += (mesh,)
         for space in _SPACES.value:
             action_spaces.check_name(space)
         try:
@@ -60,14 +68,14 @@ def config_from_flags() -> experiment.ExperimentConfig:
         except ValueError:
             raise ValueError(f"--seeds must be integers, got {_SEEDS.value}") from None
         return experiment.ExperimentConfig(
-            workdir=_WORKDIR.value, recipe=_RECIPE.value, objects=tuple(_OBJECTS.value),
+            workdir=_WORKDIR.value, recipe=_RECIPE.value, objects=chosen,
             action_spaces=tuple(_SPACES.value), seeds=seeds, num_actors=_NUM_ACTORS.value,
             synergy_dir=_SYNERGY_DIR.value, physics=_PHYSICS.value,
             iterations=_ITERATIONS.value, episodes_per_iteration=_EPISODES.value,
             time_limit=_TIME_LIMIT.value, eval_every=_EVAL_EVERY.value,
             eval_episodes=_EVAL_EPISODES.value, final_time_limit=_FINAL_TIME_LIMIT.value,
             final_episodes=_FINAL_EPISODES.value)
-    except (ValueError, TypeError) as e:
+    except (ValueError, TypeError, tasks.MeshError) as e:
         raise app.UsageError(str(e))
 
 
@@ -77,7 +85,8 @@ def main(argv):
     start = time.time()
     results = []
     for k, (name, space, seed) in enumerate(config.runs()):
-        print(f"[{k + 1}/{len(config.runs())}] {name} {space} seed {seed}", flush=True)
+        print(f"[{k + 1}/{len(config.runs())}] {experiment.label(name)} {space} seed {seed}",
+              flush=True)
         results.append(experiment.run_one(config, name, space, seed))
     wall = time.time() - start
     os.makedirs(_OUT.value, exist_ok=True)
@@ -103,10 +112,11 @@ def main(argv):
         # per run: the wall time of the session that finished it
         run_wall_seconds=sum(r.get("wall_seconds_last_session", 0.0) for r in results),
         machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores"),
-        indent=1).encode())
+        indent=1, default=dataclasses.asdict).encode())  # a MeshObject: its fields
     if _FRAMES.value:
         for name in config.objects:
-            experiment.frame_strip(config, name, os.path.join(_OUT.value, f"frames_{name}.png"))
+            experiment.frame_strip(config, name, os.path.join(
+                _OUT.value, f"frames_{experiment.label(name)}.png"))
     print(table)
 
 

@@ -13,13 +13,14 @@ import io
 import json
 import os
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
 from synergy_suite import fileio
 from synergy_suite.agents.npg import config as config_lib, training
 from synergy_suite.tasks import objects
+from synergy_suite.tasks.mesh_object import MeshObject
 
 # The paper's Table 2: success % (mean, std over 3 seeds), 5000 x 200 x 1000 steps.
 PAPER_TABLE2 = {
@@ -38,7 +39,8 @@ class ExperimentConfig:
     budget fields left None are the recipe's; none of them is per object."""
     workdir: str = "runs/experiment"
     recipe: str = config_lib.DEFAULT_RECIPE
-    objects: Sequence[str] = objects.NAMES
+    # Built-in object names, or tasks.MeshObject descriptions of a user's meshes.
+    objects: Sequence[Union[str, MeshObject]] = objects.NAMES
     action_spaces: Sequence[str] = ("synergy", "joints")
     seeds: Sequence[int] = (0, 1, 2)
     num_actors: int = 2
@@ -58,9 +60,11 @@ class ExperimentConfig:
             for space in self.action_spaces:
                 self.run_config(name, space, self.seeds[0] if self.seeds else 0)
 
-    def run_config(self, object_name: str, action_space: str, seed: int):
+    def run_config(self, object_name, action_space: str, seed: int):
+        mesh = None if isinstance(object_name, str) else object_name
         return config_lib.recipe_config(
-            self.recipe, task=f"relocate_{object_name}", action_space=action_space,
+            self.recipe, task=f"relocate_{object_name}" if mesh is None else mesh.task_name,
+            mesh=mesh, action_space=action_space,
             synergy_dir=self.synergy_dir, seed=seed, num_actors=self.num_actors,
             executor=self.executor, physics=self.physics, iterations=self.iterations,
             episodes_per_iteration=self.episodes_per_iteration, time_limit=self.time_limit,
@@ -79,10 +83,15 @@ class ExperimentConfig:
         return c.iterations * c.episodes_per_iteration * c.time_limit
 
     def run_dir(self, object_name, action_space, seed) -> str:
-        return os.path.join(self.workdir, f"{object_name}_{action_space}_seed{seed}")
+        return os.path.join(self.workdir, f"{label(object_name)}_{action_space}_seed{seed}")
 
     def runs(self):
         return [(o, a, s) for o in self.objects for a in self.action_spaces for s in self.seeds]
+
+
+def label(object_name) -> str:
+    """A built-in object's name, or a MeshObject's label (run folders, table rows)."""
+    return object_name if isinstance(object_name, str) else object_name.label
 
 
 def result_path(run_dir: str) -> str:
@@ -121,7 +130,7 @@ def run_one(config: ExperimentConfig, object_name, action_space, seed,
     last = history[-1]
     scored = final or dict(success_rate=last["eval_success_rate"],
                            mean_return=last["eval_return"], time_limit=run_config.time_limit)
-    result = dict(object=object_name, action_space=action_space, seed=seed,
+    result = dict(object=label(object_name), action_space=action_space, seed=seed,
                   iterations=loop.iteration, success_rate=scored["success_rate"],
                   eval_return=scored["mean_return"], scored_time_limit=scored["time_limit"],
                   plan_success_rate=scored.get("plan_success_rate"),
@@ -157,7 +166,7 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
         for a in config.action_spaces) + " |"
     lines += [header, "|---" * (header.count("|") - 1) + "|"]
     means = {a: [] for a in config.action_spaces}
-    for name in config.objects:
+    for name in map(label, config.objects):
         cells = []
         for space in config.action_spaces:
             rates = [100 * r["success_rate"] for r in results
@@ -168,8 +177,8 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
             else:
                 cells.append("not run")
             if space in ("joints", "synergy"):
-                mean, std = PAPER_TABLE2[name][space]
-                cells.append(f"{mean:.2f} ± {std:.2f}")
+                mean, std = PAPER_TABLE2.get(name, {}).get(space, (None, None))
+                cells.append("—" if mean is None else f"{mean:.2f} ± {std:.2f}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     paper_mean = {s: np.mean([PAPER_TABLE2[o][s][0] for o in PAPER_TABLE2])
                   for s in ("joints", "synergy")}
@@ -205,7 +214,7 @@ def teacher_table(config: ExperimentConfig) -> str:
         synergy = plan.get("grasp_synergy")
         closing = plan["carry_at"] - plan["close_at"] if plan else None
         lines.append(" | ".join([
-            f"| {name}", space, str(seed), plan.get("geometry", "—"),
+            f"| {label(name)}", space, str(seed), plan.get("geometry", "—"),
             "—" if synergy is None else "(" + ", ".join(f"{v:g}" for v in synergy) + ")",
             "—" if closing is None else str(closing),
             f"{chosen['env_steps']:,}" if chosen else "0",
@@ -304,7 +313,8 @@ def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: i
         while len(images) < frames:
             images.append(images[-1])
         row = Image.fromarray(np.concatenate(images, axis=1))
-        ImageDraw.Draw(row).text((6, 6), f"{object_name}: {space} policy", fill=(0, 0, 0))
+        ImageDraw.Draw(row).text((6, 6), f"{label(object_name)}: {space} policy",
+                                 fill=(0, 0, 0))
         rows.append(np.asarray(row))
     with fileio.atomic_output(path) as tmp:
         Image.fromarray(np.concatenate(rows, axis=0)).save(tmp, format="PNG", optimize=True)

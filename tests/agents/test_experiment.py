@@ -122,3 +122,23 @@ def test_residual_runs_are_scored_at_the_final_horizon_beside_their_plan(tmp_pat
     from PIL import Image
     width, height = Image.open(path).size
     assert width >= 2 * 48 and height >= 48
+
+
+def test_a_users_mesh_runs_in_an_experiment_beside_a_built_in(tmp_path):
+    import trimesh
+
+    from synergy_suite import tasks
+    path = tmp_path / "juice box.stl"
+    trimesh.creation.box(extents=(0.06, 0.04, 0.1)).export(path)
+    box = tasks.MeshObject.describe(path)
+    config = dataclasses.replace(CONFIG, workdir=str(tmp_path / "runs"), objects=("apple", box),
+                                 action_spaces=("joints",))
+    assert config.run_dir(box, "joints", 0).endswith("juice_box_joints_seed0")
+    assert config.run_config(box, "joints", 0).mesh == box
+    results = [experiment.run_one(config, *run, progress=False) for run in config.runs()]
+    assert [r["object"] for r in results] == ["apple", "juice_box"]
+    rows = {line.split(" | ")[0]: line for line in experiment.table2(config, results).splitlines()
+            if line.startswith("| ")}
+    assert rows["| juice_box"].endswith(
+        f"{100 * results[1]['success_rate']:.1f} ± 0.0 (n=1) | — |")  # no paper figure
+    assert "85.33 ± 6.03" in rows["| apple"]
