@@ -2,7 +2,7 @@
 
     python launch/experiment.py                      # six objects x 2 spaces x 3 seeds
     python launch/experiment.py --objects=apple --seeds=0 --out=/tmp/apple
-    python launch/experiment.py --mesh=mug.stl --scale=0.001 --action_spaces=joints
+    python launch/experiment.py --mesh=mug.stl --scale=0.001 --seeds=0
 
 Trains every (object, action space, seed) with the recipe of launch/train.py
 (--recipe; no per-object setting exists) in --workdir, one folder per run: a rerun
@@ -10,6 +10,8 @@ resumes unfinished runs and skips finished ones. Then writes to --out: table2.md
 and results.csv (each policy scored as the recipe scores it, the paper's numbers
 beside), teachers.md (each run's searched plan, the plan alone and the policy),
 figure5.png (learning curves), frames_<object>.png and experiment.json (versions).
+A --mesh in a synergy space gets its grasp data and synergy space first, as
+train.py builds them (--objects_cache, models/on_demand.py).
 """
 
 import csv
@@ -26,6 +28,7 @@ from absl import app, flags
 from synergy_suite import cli, fileio, tasks, versions
 from synergy_suite.agents import experiment
 from synergy_suite.agents.npg import config as config_lib
+from synergy_suite.models import on_demand
 from synergy_suite.tasks import action_spaces, objects, physics
 
 _OUT = flags.DEFINE_string("out", "results/experiment", "Tables and figures.")
@@ -35,6 +38,7 @@ _RECIPE = flags.DEFINE_enum("recipe", config_lib.DEFAULT_RECIPE, list(config_lib
 _OBJECTS = flags.DEFINE_list("objects", list(objects.NAMES), "Objects (with --mesh and no "
                              "--objects: the mesh alone).")
 _MESH_OBJECT = cli.define_mesh_flags()
+_OBJECT_BUILD = cli.define_object_build_flags()
 _SPACES = flags.DEFINE_list("action_spaces", ["synergy", "joints"], "Action spaces.")
 _SEEDS = flags.DEFINE_list("seeds", ["0", "1", "2"], "Seeds.")
 _NUM_ACTORS = flags.DEFINE_integer("num_actors", 2, "Actor processes.")
@@ -79,9 +83,26 @@ def config_from_flags() -> experiment.ExperimentConfig:
         raise app.UsageError(str(e))
 
 
+def with_object_bundles(config: experiment.ExperimentConfig) -> experiment.ExperimentConfig:
+    """`config` with a synergy space for each mesh that a synergy-space run needs and
+    --synergy_dir does not give: found in --objects_cache, or built there."""
+    if config.synergy_dir or set(config.action_spaces) == {"joints"}:
+        return config
+    meshes = [o for o in config.objects if not isinstance(o, str)]
+    if not meshes:
+        return config
+    try:
+        cache, settings = _OBJECT_BUILD()
+        bundles = tuple((m.label, str(on_demand.synergy_bundle(m, cache, settings)))
+                        for m in meshes)
+    except (ValueError, *on_demand.BUILD_ERRORS) as e:  # a bad budget, or a failed build
+        raise app.UsageError(str(e)) from e
+    return dataclasses.replace(config, object_bundles=bundles)
+
+
 def main(argv):
     del argv
-    config = config_from_flags()
+    config = with_object_bundles(config_from_flags())
     start = time.time()
     results = []
     for k, (name, space, seed) in enumerate(config.runs()):

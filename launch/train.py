@@ -5,12 +5,15 @@
     python launch/train.py --task=relocate_apple --recipe=scratch    # the paper's NPG
     python launch/train.py --task=relocate_apple --recipe=dapg       # demonstrations
     python launch/train.py --executor=ray --ray_address=auto --num_actors=64
-    python launch/train.py --mesh=mug.stl --scale=0.001 --action_space=joints
+    python launch/train.py --mesh=mug.stl --scale=0.001     # builds its synergy space once
 
 The default recipe, `residual`, runs three stages: teacher search (the scripted
 plan, chosen by trial on the run's own tuning episodes), NPG on a residual policy
 that starts as that plan, and a final evaluation at the paper's 1000 steps.
-Ctrl-C or SIGTERM stops it at once; the same command resumes from the last
+With --mesh in a synergy space and no --synergy_dir, two stages come first: the
+mesh's grasp data and its synergy space, built once into --objects_cache (one
+folder per mesh content and settings; models/on_demand.py) and found there by
+later runs. Ctrl-C or SIGTERM stops it at once; the same command resumes from the last
 checkpoint (every --checkpoint_every iterations) in --workdir.
 """
 
@@ -28,6 +31,7 @@ from synergy_suite.tasks import physics, relocate
 from synergy_suite.agents import executors
 from synergy_suite.agents.npg import builder, config as config_lib, training
 from synergy_suite.experts import search as teacher
+from synergy_suite.models import on_demand
 
 _RECIPE = flags.DEFINE_enum(
     "recipe", config_lib.DEFAULT_RECIPE, list(config_lib.RECIPES),
@@ -43,6 +47,7 @@ _ACTION_SPACE = flags.DEFINE_enum(
     "closure value; pca: 4 eigengrasps + arm/wrist; joints: 30 actuator commands.")
 _SYNERGY_DIR = flags.DEFINE_string("synergy_dir", "", "Synergy bundles (a bundle or a folder "
                                    "of <object>_z4 bundles); default: the shipped ones.")
+_OBJECT_BUILD = cli.define_object_build_flags()
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of everything in the run.")
 _NUM_ACTORS = flags.DEFINE_integer("num_actors", 2, "Actor processes (or Ray actors).")
 _EXECUTOR = flags.DEFINE_enum("executor", "process", ["local", "process", "ray"],
@@ -92,11 +97,6 @@ _RESIDUAL = flags.DEFINE_bool("residual", None, "The policy's action is added to
 
 def config_from_flags() -> config_lib.TrainConfig:
     mesh = _MESH_OBJECT()
-    if mesh is not None and _ACTION_SPACE.value != "joints" and not _SYNERGY_DIR.value:
-        raise ValueError(
-            f"--mesh in the {_ACTION_SPACE.value} space needs a synergy bundle of the object "
-            "(--synergy_dir): the shipped ones are the six built-ins', and the command-line "
-            "grasp-data and synergy builders do not take a mesh yet; use --action_space=joints")
     return config_lib.recipe_config(
         _RECIPE.value, task=_TASK.value if mesh is None else mesh.task_name, mesh=mesh,
         action_space=_ACTION_SPACE.value,
@@ -120,7 +120,19 @@ def _stop_on_sigterm(signum, frame):
     raise KeyboardInterrupt  # SIGTERM stops the run as Ctrl-C does
 
 
-def _resume_hint(workdir: str) -> str:
+def _object_build(config: config_lib.TrainConfig):
+    """(cache folder, settings) of the on-demand build, or None where the run has its
+    bundle already."""
+    if config.mesh is None or config.action_space == "joints" or config.synergy_dir:
+        return None
+    return _OBJECT_BUILD()
+
+
+def _resume_hint(workdir: str, object_folder=None) -> str:
+    if object_folder is not None:
+        command = " ".join(shlex.quote(a) for a in ["python", *sys.argv])
+        return (f"stopped while building the object: what is built is kept in "
+                f"{object_folder}. Resume with: {command}")
     try:
         done = training.load_checkpoint(os.path.join(workdir, training.CHECKPOINT_NAME))
         kept = f"the checkpoint at iteration {done['iteration']} keeps the run"
@@ -131,19 +143,42 @@ def _resume_hint(workdir: str) -> str:
     return f"stopped: {kept}. Resume with: {command}"
 
 
+def _build_object(config, object_build):
+    """The run's config with the synergy bundle of its mesh, built on demand."""
+    cache, settings = object_build
+    try:
+        bundle = on_demand.synergy_bundle(config.mesh, cache, settings)
+    except KeyboardInterrupt:
+        folder = on_demand.object_folder(cache, config.mesh, settings)
+        print(_resume_hint("", folder), file=sys.stderr)
+        sys.exit(130)
+    except on_demand.BUILD_ERRORS as e:
+        raise app.UsageError(f"building {config.mesh.label}'s synergy space: {e}") from e
+    config = dataclasses.replace(config, synergy_dir=str(bundle))
+    try:
+        builder.make_env_factory(dataclasses.replace(config, residual=False))()
+    except (ValueError, TypeError, tasks.MeshError) as e:
+        raise app.UsageError(str(e)) from e
+    return config
+
+
 def main(argv):
     del argv
     signal.signal(signal.SIGTERM, _stop_on_sigterm)
     try:
         config = config_from_flags()
-        # Validates names and loads the synergy bundle (before any teacher trials).
-        builder.make_env_factory(dataclasses.replace(config, residual=False))()
+        object_build = _object_build(config)
+        if object_build is None:
+            # Validates names and loads the synergy bundle (before any teacher trials).
+            builder.make_env_factory(dataclasses.replace(config, residual=False))()
     except (ValueError, TypeError, tasks.MeshError) as e:
         raise app.UsageError(str(e)) from e
     workdir = _WORKDIR.value or os.path.join(
         "runs", f"{config.task}_{config.action_space}_seed{config.seed}")
     print(f"{config.task}, {config.action_space} space, recipe {_RECIPE.value}, seed "
           f"{config.seed}: workdir {workdir}", file=sys.stderr)
+    if object_build is not None:
+        config = _build_object(config, object_build)
     executor = None
     try:
         try:  # stage 1: a residual run's teacher chooses its plan, kept in the workdir

@@ -64,3 +64,21 @@ def define_mesh_flags():
         return mesh_lib.MeshObject.describe(mesh.value, scale=scale.value, mass=mass.value,
                                             density=density.value, name=name.value)
     return mesh_object
+
+
+def define_object_build_flags():
+    """--objects_cache and --object_budget, for a script that builds a --mesh's synergy
+    space on demand; returns a function giving (cache folder, models.on_demand config)."""
+    cache = flags.DEFINE_string(
+        "objects_cache", os.path.join("runs", "objects"), "--mesh in a synergy space "
+        "without --synergy_dir: where its grasp data and synergy space are built once and "
+        "found again (one folder per mesh content and settings).")
+    budget = flags.DEFINE_float(
+        "object_budget", 1.0, "The on-demand build's grasps, clouds and training "
+        "iterations as a share of the builders' defaults (0.25: about a quarter of its "
+        "time, a poorer space).")
+
+    def object_build():
+        from synergy_suite.models import on_demand
+        return cache.value, on_demand.OnDemandConfig().scaled(budget.value)
+    return object_build

@@ -6,6 +6,7 @@ so none prints a KeyboardInterrupt traceback of its own.
 """
 
 import concurrent.futures
+import contextlib
 import multiprocessing
 import signal
 from typing import Callable, Tuple
@@ -36,3 +37,20 @@ def stop_pool(pool: concurrent.futures.ProcessPoolExecutor, terminate: bool = Fa
         process.terminate()
     for process in processes:
         process.join(timeout=10)
+
+
+def _no_setup():
+    pass
+
+
+@contextlib.contextmanager
+def worker_pool(workers: int, initializer: Callable = _no_setup, initargs: Tuple = ()):
+    """A spawn_pool for a `with` block: shut down after its tasks on a normal exit,
+    terminated at once on any exception (Ctrl-C, SIGTERM), so no worker outlives it."""
+    pool = spawn_pool(workers, initializer, initargs)
+    try:
+        yield pool
+    except BaseException:
+        stop_pool(pool, terminate=True)
+        raise
+    stop_pool(pool)

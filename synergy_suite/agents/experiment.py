@@ -13,7 +13,7 @@ import io
 import json
 import os
 import time
-from typing import Dict, List, Optional, Sequence, Union
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -46,6 +46,8 @@ class ExperimentConfig:
     num_actors: int = 2
     executor: str = "process"
     synergy_dir: str = ""
+    # (label, bundle folder) of meshes whose synergy space was built on demand.
+    object_bundles: Tuple[Tuple[str, str], ...] = ()
     physics: str = "fast"  # the physics scene of every run (RelocateConfig.physics)
     iterations: Optional[int] = None
     episodes_per_iteration: Optional[int] = None
@@ -65,7 +67,8 @@ class ExperimentConfig:
         return config_lib.recipe_config(
             self.recipe, task=f"relocate_{object_name}" if mesh is None else mesh.task_name,
             mesh=mesh, action_space=action_space,
-            synergy_dir=self.synergy_dir, seed=seed, num_actors=self.num_actors,
+            synergy_dir=dict(self.object_bundles).get(label(object_name), self.synergy_dir),
+            seed=seed, num_actors=self.num_actors,
             executor=self.executor, physics=self.physics, iterations=self.iterations,
             episodes_per_iteration=self.episodes_per_iteration, time_limit=self.time_limit,
             eval_every=self.eval_every, eval_episodes=self.eval_episodes,

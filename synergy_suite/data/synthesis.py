@@ -20,7 +20,6 @@ import concurrent.futures
 import dataclasses
 import functools
 import json
-import multiprocessing
 import pathlib
 import time
 from typing import Dict, List, Optional, Sequence, Union
@@ -28,7 +27,7 @@ from typing import Dict, List, Optional, Sequence, Union
 import numpy as np
 import tqdm
 
-from synergy_suite import fileio
+from synergy_suite import fileio, processes
 from synergy_suite.data import contactdb, datasets, grasps, set_back
 from synergy_suite.tasks import objects, physics as physics_lib
 from synergy_suite.tasks.mesh_object import MeshObject
@@ -243,8 +242,7 @@ def _run_pilots(out, config: GenerationConfig, pool, progress: bool) -> None:
 
 
 def _pool(config: GenerationConfig):
-    return concurrent.futures.ProcessPoolExecutor(
-        config.workers, mp_context=multiprocessing.get_context("spawn"))
+    return processes.worker_pool(config.workers)
 
 
 def choose_bands(out, config: GenerationConfig, progress: bool = True) -> Dict[str, dict]:
@@ -458,8 +456,7 @@ def assemble_all(out, config: GenerationConfig, progress: bool = True) -> None:
             assemble(out, name, config)
             bar.update(1)
     else:
-        context = multiprocessing.get_context("spawn")
-        with concurrent.futures.ProcessPoolExecutor(config.workers, mp_context=context) as pool:
+        with _pool(config) as pool:
             for future in concurrent.futures.as_completed(
                     [pool.submit(assemble, out, name, config) for name in names]):
                 future.result()

@@ -135,6 +135,9 @@ def test_a_users_mesh_runs_in_an_experiment_beside_a_built_in(tmp_path):
                                  action_spaces=("joints",))
     assert config.run_dir(box, "joints", 0).endswith("juice_box_joints_seed0")
     assert config.run_config(box, "joints", 0).mesh == box
+    built = dataclasses.replace(config, object_bundles=(("juice_box", "/cache/box/bundle"),))
+    assert built.run_config(box, "synergy", 0).synergy_dir == "/cache/box/bundle"
+    assert built.run_config("apple", "synergy", 0).synergy_dir == ""  # the shipped bundle
     results = [experiment.run_one(config, *run, progress=False) for run in config.runs()]
     assert [r["object"] for r in results] == ["apple", "juice_box"]
     rows = {line.split(" | ")[0]: line for line in experiment.table2(config, results).splitlines()

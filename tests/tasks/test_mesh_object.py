@@ -89,8 +89,8 @@ def test_train_and_eval_take_a_mesh(cup, tmp_path):
     evaluated = run("eval.py", "--policy=random", "--episodes=1", "--time_limit=5")
     assert evaluated.returncode == 0, evaluated.stderr
     assert evaluated.stdout.startswith("relocate_my_cup  policy=random  action_space=joints")
-    synergy = run("train.py", "--action_space=synergy")
-    assert synergy.returncode == 2 and "needs a synergy bundle of the object" in synergy.stderr
+    synergy = run("train.py", "--action_space=synergy", "--object_budget=0")
+    assert synergy.returncode == 2 and "budget must be positive, got 0" in synergy.stderr
     orphan = subprocess.run([sys.executable, os.path.join(ROOT, "launch", "eval.py"),
                              "--density=300"], cwd=ROOT, capture_output=True, text=True)
     assert orphan.returncode == 2 and "--density describes a --mesh" in orphan.stderr
