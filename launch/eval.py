@@ -46,27 +46,30 @@ from synergy_suite import cli, evaluation, tasks
 from synergy_suite.tasks import physics, relocate
 from synergy_suite.fileio import atomic_write
 from synergy_suite.agents.npg import acting, builder
+from synergy_suite.models import on_demand
 
 _TASK = flags.DEFINE_string("task", "relocate_flashlight",
                             f"Task name, or 'all'. Known: {', '.join(tasks.ALL)}.")
 _MESH_OBJECT = cli.define_mesh_flags()
+_OBJECT_BUILD = cli.define_object_build_flags()
 _POLICY = flags.DEFINE_enum("policy", "random", ["random", "zero", "home", "scripted"],
                             "Policy.")
 _ACTION_SPACE = flags.DEFINE_enum(
     "action_space", None, list(tasks.ACTION_SPACES), "Action space of --task: default "
-    "train.py's, synergy (joints for --policy=home). A checkpoint brings its own.")
+    "train.py's, synergy (joints for --policy=home, and for a --mesh without a synergy "
+    "space). A checkpoint brings its own.")
 _SYNERGY_DIR = flags.DEFINE_string(
     "synergy_dir", None, "Synergy bundles for --action_space (a bundle, or a folder of "
-    "<object>_z4 bundles; default: the shipped ones). A --mesh needs its own, from "
-    "launch/build_synergy.py --mesh.")
-_EPISODES = flags.DEFINE_integer("episodes", 100, "Episodes per task.")
+    "<object>_z4 bundles; default: the shipped ones). A --mesh's default: the one train.py "
+    "built in --objects_cache.")
+_EPISODES = flags.DEFINE_integer("episodes", 100, "Episodes per task.", lower_bound=1)
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of the environment and the policy.")
 _TIME_LIMIT = flags.DEFINE_integer("time_limit", 200, "Control steps per episode.")
 _RUN_TIME_LIMIT = flags.DEFINE_integer(
     "run_time_limit", None, "Control steps per episode for --checkpoint and --teacher_of "
     "runs (default: each run's own), e.g. 1000 for the paper's horizon. A run that "
     "observes time keeps its clock: time_fraction reaches 1 where it did in training "
-    "and stays there.")
+    "and stays there.", lower_bound=1)
 _CONTACT_CONE = flags.DEFINE_enum(
     "contact_cone", None, list(relocate.CONTACT_CONES), "MuJoCo's friction cone of the "
     "scene (RelocateConfig.contact_cone): for --task, default pyramidal; for --checkpoint "
@@ -321,17 +324,26 @@ def _evaluations():
         return jobs
     try:
         mesh = _MESH_OBJECT()
+        synergy_dir = _SYNERGY_DIR.value
+        if mesh is not None and not synergy_dir:
+            built = on_demand.cached_bundle(mesh, *_OBJECT_BUILD())
+            synergy_dir = None if built is None else str(built)
     except (ValueError, tasks.MeshError) as e:
         raise app.UsageError(str(e)) from e
     default_space = ("joints" if _POLICY.value == "home" or (
-        mesh is not None and not _SYNERGY_DIR.value) else "synergy")
+        mesh is not None and not synergy_dir) else "synergy")
     space = _ACTION_SPACE.value or default_space
+    if mesh is not None and space != "joints" and not synergy_dir:
+        raise app.UsageError(
+            f"--action_space={space}: {mesh.label} has no synergy space in "
+            f"{_OBJECT_BUILD()[0]} yet; `python launch/train.py --mesh=...` builds it, or "
+            "give --synergy_dir")
     names = [mesh] if mesh is not None else tasks.ALL if _TASK.value == "all" else [_TASK.value]
     for name in names:
         def make(name=name):
             try:
                 env = tasks.load(name, seed=_SEED.value, time_limit=_TIME_LIMIT.value,
-                                 action_space=space, synergy_dir=_SYNERGY_DIR.value,
+                                 action_space=space, synergy_dir=synergy_dir,
                                  contact_cone=_CONTACT_CONE.value or "pyramidal",
                                  physics=_PHYSICS.value or physics.DEFAULT_SCENE)
             except ValueError as e:  # unknown task, bad time limit, no bundle: no traceback

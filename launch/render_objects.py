@@ -13,7 +13,7 @@ from synergy_suite import cli, fileio, tasks
 from synergy_suite.tasks import objects
 
 _OUT = flags.DEFINE_string("out", "results/objects.png", "Output PNG.")
-_SIZE = flags.DEFINE_integer("size", 320, "Pixels per tile (square).")
+_SIZE = flags.DEFINE_integer("size", 320, "Pixels per tile (square).", lower_bound=16)
 
 
 def render_object(name, size):

@@ -93,12 +93,22 @@ def stored_band(path):
 
 def recorded_band(bundle_dir):
     """The band a synergy bundle's grasp data were made in, as its synergy.json
-    records it (`info.grasp_set_back`); None if it records none or is absent."""
+    records it (`info.grasp_set_back`); None if it records none or is absent. A file
+    that cannot be read that way raises PilotError naming it."""
     meta = pathlib.Path(bundle_dir, "synergy.json")
     if not meta.exists():
         return None
-    band = json.loads(meta.read_text()).get("info", {}).get("grasp_set_back")
-    return None if band is None else (float(band[0]), float(band[1]))
+    try:
+        band = json.loads(meta.read_text()).get("info", {}).get("grasp_set_back")
+        if band is None:
+            return None
+        low, high = float(band[0]), float(band[1])
+    except (OSError, ValueError, AttributeError, KeyError, IndexError, TypeError) as e:
+        raise PilotError(f"{meta}: no readable grasp set-back band ({type(e).__name__}: "
+                         f"{e}); rebuild the bundle") from e
+    if not 0.0 <= low < high:
+        raise PilotError(f"{meta}: grasp set-back band {band} needs 0 <= low < high")
+    return low, high
 
 
 def read(path, pilot: Pilot, seed: int, physics: str, described=None):

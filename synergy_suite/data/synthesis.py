@@ -33,6 +33,8 @@ from synergy_suite.tasks import objects, physics as physics_lib
 from synergy_suite.tasks.mesh_object import MeshObject
 
 CHUNK_FORMAT_VERSION = 2  # 2: finger commands
+MIN_CLOUDS = 5  # per dataset: its 10 % test split holds at least one
+MIN_POINTS = 16  # per cloud
 
 
 class GenerationError(RuntimeError):
@@ -69,6 +71,11 @@ class GenerationConfig:
         if self.max_attempts > set_back.MAX_DATASET_ATTEMPTS:
             raise ValueError(f"max_attempts must be at most {set_back.MAX_DATASET_ATTEMPTS} "
                              "(the set-back pilot's seeds lie beyond)")
+        if min(self.contact_clouds, self.haptic_pairs) < MIN_CLOUDS:
+            raise ValueError(f"need contact_clouds and haptic_pairs >= {MIN_CLOUDS} (a test "
+                             f"split of 10 %), got {self.contact_clouds} and {self.haptic_pairs}")
+        if self.num_points < MIN_POINTS:
+            raise ValueError(f"need num_points >= {MIN_POINTS}, got {self.num_points}")
         physics_lib.get(self.physics)
 
     def chunk_key(self, object_name: str, band) -> str:

@@ -16,7 +16,7 @@ import json
 import pathlib
 import sys
 import time
-from typing import Callable
+from typing import Callable, Optional
 
 from synergy_suite import fileio, versions
 from synergy_suite.data import set_back, synthesis
@@ -94,6 +94,13 @@ def bundle_path(folder: pathlib.Path, mesh: MeshObject, config: OnDemandConfig):
     return folder / "synergy" / mesh.label / f"z{config.z_dim}" / "bundle"
 
 
+def cached_bundle(mesh: MeshObject, cache_dir,
+                  config: OnDemandConfig = OnDemandConfig()) -> Optional[pathlib.Path]:
+    """The bundle an earlier build of `mesh` with `config` finished; None if none did."""
+    folder = object_folder(cache_dir, mesh, config)
+    return bundle_path(folder, mesh, config) if (folder / READY_NAME).exists() else None
+
+
 def _say(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
@@ -105,7 +112,7 @@ def synergy_bundle(mesh: MeshObject, cache_dir, config: OnDemandConfig = OnDeman
     synthesis.GenerationError when the mesh keeps too few grasps."""
     folder = object_folder(cache_dir, mesh, config)
     bundle = bundle_path(folder, mesh, config)
-    if (folder / READY_NAME).exists():
+    if cached_bundle(mesh, cache_dir, config) is not None:
         say(f"{mesh.label}: grasp data and synergy space found in {folder}")
         return bundle
     folder.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,7 @@
 """Chunked, resumable grasp generation and dataset assembly, for real on the apple."""
 
 import dataclasses
+import json
 import os
 
 import numpy as np
@@ -67,6 +68,20 @@ def test_a_pilot_choice_breaks_ties_towards_the_earlier_band_and_refuses_bad_fil
     with pytest.raises(set_back.PilotError, match="not a readable set-back file"):
         set_back.read(path, pilot, 0, "fast")
     assert path.read_text() == "{broken"
+
+
+def test_a_bundles_recorded_band_is_read_and_a_corrupt_one_named(tmp_path):
+    assert set_back.recorded_band(tmp_path) is None  # no synergy.json: nothing recorded
+    meta = tmp_path / "synergy.json"
+    for info, expected in (({"grasp_set_back": [0.02, 0.04]}, (0.02, 0.04)), ({}, None)):
+        meta.write_text(json.dumps({"info": info}))
+        assert set_back.recorded_band(tmp_path) == expected
+    for text in ("{broken", json.dumps({"info": {"grasp_set_back": [0.04]}}),
+                 json.dumps({"info": {"grasp_set_back": ["far", 1]}}), "[1, 2]",
+                 json.dumps({"info": {"grasp_set_back": [0.05, 0.01]}})):
+        meta.write_text(text)
+        with pytest.raises(set_back.PilotError, match="synergy.json"):
+            set_back.recorded_band(tmp_path)
 
 
 def test_rerun_skips_finished_chunks(built):
@@ -162,3 +177,12 @@ def test_assembly_is_deterministic(built, tmp_path):
 def test_config_rejects_unknown_objects():
     with pytest.raises(ValueError, match="unknown objects"):
         synthesis.GenerationConfig(objects=("teapot",))
+
+
+@pytest.mark.parametrize("field, value, says", [
+    ("contact_clouds", 4, "contact_clouds and haptic_pairs >= 5"),
+    ("haptic_pairs", 0, "contact_clouds and haptic_pairs >= 5"),
+    ("num_points", 8, "num_points >= 16")])
+def test_config_refuses_datasets_too_small_to_split(field, value, says):
+    with pytest.raises(ValueError, match=says):
+        synthesis.GenerationConfig(objects=("apple",), **{field: value})

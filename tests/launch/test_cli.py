@@ -22,6 +22,8 @@ def _run(script, *args):
     ("train.py", ["--physics=slow"], "flag --physics=slow: value should be one of <dapg|fast>"),
     ("eval.py", ["--checkpoint=/no/such/run"], "--checkpoint/--teacher_of: /no/such/run "
                                                 "does not exist"),
+    ("eval.py", ["--episodes=0"], "flag --episodes=0: 0 is not a positive integer"),
+    ("build_datasets.py", ["--num_points=0"], "flag --num_points=0: 0 is not integer >= 16"),
     ("experiment.py", ["--objects=mug"], "unknown objects ['mug']"),
 ])
 def test_a_bad_flag_prints_one_line_naming_it_and_exits_2(script, args, says):

@@ -67,9 +67,18 @@ def _train(mesh, cache, workdir):
             "--time_limit=5", "--eval_episodes=1", f"--workdir={workdir}"]
 
 
+def _eval(mesh, cache, *args):
+    return subprocess.run(
+        [sys.executable, os.path.join(ROOT, "launch", "eval.py"), f"--mesh={mesh}",
+         "--object_budget=0.000001", f"--objects_cache={cache}", "--episodes=1",
+         "--time_limit=5", *args], cwd=ROOT, text=True, capture_output=True, timeout=600)
+
+
 @pytest.mark.slow  # two JAX builds of a CNF and R(z), and NPG: about 3 min
 def test_train_builds_a_meshs_synergy_space_resumes_it_and_finds_it_again(can, tmp_path):
     cache = tmp_path / "objects"
+    unbuilt = _eval(can, cache, "--action_space=synergy")
+    assert unbuilt.returncode == 2 and "can has no synergy space in" in unbuilt.stderr
     # Stopped by SIGTERM in the synergy stage: the grasp data stay, one line says so.
     process = subprocess.Popen(_train(can, cache, tmp_path / "a"), cwd=ROOT, text=True,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -102,3 +111,7 @@ def test_train_builds_a_meshs_synergy_space_resumes_it_and_finds_it_again(can, t
     assert again.returncode == 0, again.stderr
     assert "found in" in again.stderr and "object stage" not in again.stderr
     assert sorted(p.name for p in cache.iterdir()) == [folder.name]
+    # eval.py finds it too: a mesh's default space is then synergy.
+    evaluated = _eval(can, cache, "--policy=scripted")
+    assert evaluated.returncode == 0, evaluated.stderr
+    assert evaluated.stdout.startswith("relocate_can  policy=scripted  action_space=synergy")
