@@ -243,9 +243,6 @@ def _with_time_limit(config, time_limit):
     The clock stays the run's, so its time_fraction observation is unchanged."""
     if time_limit is None or time_limit == config.time_limit:
         return config, ""
-    if time_limit < 1:
-        raise app.UsageError(f"--run_time_limit must be a positive number of steps, "
-                             f"got {time_limit}")
     clock = config.clock_steps or config.time_limit
     config = dataclasses.replace(config, time_limit=time_limit, clock_steps=clock)
     return config, f"  time_limit={time_limit} (clock {clock})"

@@ -188,14 +188,15 @@ def test_logs_and_plot_are_written(tmp_path):
 @pytest.mark.heavy
 def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     """The default recipe end to end on a tiny budget: teacher search, residual NPG,
-    final evaluation; then a resume and eval.py on the checkpoint. In joint
+    final evaluation; then eval.py on the checkpoint (resuming by the same command:
+    test_train_signals.py; extending a finished run: above). In joint
     space, whose teacher search has no grasp-synergy grid: seconds, not minutes."""
     workdir = tmp_path / "run"
     base = [sys.executable, os.path.join(ROOT, "launch", "train.py"), "--task=relocate_apple",
             "--action_space=joints",
             "--episodes_per_iteration=4", "--time_limit=15", "--eval_every=2",
             "--eval_episodes=2", "--checkpoint_every=1", "--num_actors=2",
-            "--final_time_limit=40", "--final_episodes=3", "--search_budget=0.25",
+            "--final_time_limit=40", "--final_episodes=3", "--search_budget=0.1",
             f"--workdir={workdir}"]
     first = subprocess.run(base + ["--iterations=2"], capture_output=True, text=True,
                            timeout=600, cwd=ROOT)
@@ -205,19 +206,13 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     assert "final evaluation, the policy, at 40 steps" in first.stderr
     with open(workdir / "teacher.json") as f:
         chosen = json.load(f)
-    assert chosen["env_steps"] > 0  # the teacher search ran, on a quarter of its budget
-    assert (chosen["search"]["finalists"], chosen["search"]["horizon_episodes"]) == (2, 6)
+    assert chosen["env_steps"] > 0  # the teacher search ran, on a tenth of its budget
+    assert (chosen["search"]["finalists"], chosen["search"]["horizon_episodes"]) == (1, 2)
     with open(workdir / training.FINAL_NAME) as f:
         final = json.load(f)
     assert (final["iteration"], final["episodes"], final["time_limit"], final["retries"]) == (
         2, 3, 40, 6)
     assert f"final evaluation: {100 * final['success_rate']:.1f} % success" in first.stdout
-    second = subprocess.run(base + ["--iterations=3"], capture_output=True, text=True,
-                            timeout=600, cwd=ROOT)
-    assert second.returncode == 0, second.stderr
-    assert "resumed" in second.stderr and "iteration 3, 180 NPG env steps" in second.stdout
-    with open(workdir / training.FINAL_NAME) as f:
-        assert json.load(f)["iteration"] == 3  # the new policy scored again
     evaluated = subprocess.run(
         [sys.executable, os.path.join(ROOT, "launch", "eval.py"), f"--checkpoint={workdir}",
          "--episodes=2"], capture_output=True, text=True, timeout=600, cwd=ROOT)

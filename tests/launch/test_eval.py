@@ -292,7 +292,7 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
         env, teacher.plan_from(candidate)), episodes=2, progress=False)
     assert teacher_line.endswith(at_60.summary()) and at_60.summary() != expected.summary()
     bad = _run(f"--checkpoint={run}", "--episodes=1", "--run_time_limit=0")
-    assert bad.returncode != 0 and "--run_time_limit must be a positive" in bad.stderr
+    assert bad.returncode == 2 and "flag --run_time_limit=0: 0 is not a positive" in bad.stderr
     assert "Traceback" not in bad.stderr
 
     # In another scene: the teacher scores as in an elliptic-cone environment.
