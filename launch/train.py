@@ -4,6 +4,7 @@
     python launch/train.py --task=relocate_apple --action_space=joints --seed=1
     python launch/train.py --task=relocate_apple --recipe=scratch    # the paper's NPG
     python launch/train.py --task=relocate_apple --recipe=dapg       # demonstrations
+    python launch/train.py --task=relocate_apple --recipe=curriculum # acts alone
     python launch/train.py --executor=ray --ray_address=auto --num_actors=64
     python launch/train.py --mesh=mug.stl --scale=0.001     # builds its synergy space once
 
@@ -38,7 +39,9 @@ _RECIPE = flags.DEFINE_enum(
     "residual: a residual NPG policy on the plan a teacher search chooses, scored at 1000 "
     "steps with re-grasps (the default); scratch: the paper's NPG from scratch, about an "
     "hour on 2 cores; paper: the same at the paper's 5000 x 200 x 1000 budget; dapg: "
-    "behaviour cloning on scripted demonstrations, then NPG. Flags given override it.")
+    "behaviour cloning on scripted demonstrations, then NPG; curriculum: a policy acting "
+    "alone, from start states along the teacher's successful episodes, late to early. "
+    "Flags given override it.")
 _TASK = flags.DEFINE_string("task", "relocate_flashlight", f"One of {', '.join(tasks.ALL)}.")
 _MESH_OBJECT = cli.define_mesh_flags()
 _ACTION_SPACE = flags.DEFINE_enum(
@@ -91,6 +94,15 @@ _SEARCH_BUDGET = flags.DEFINE_float(
     "search_budget", None, "With --teacher=search: its episodes and finalists as a share of "
     "the default search's (0.25: about a quarter of its time, a noisier choice).")
 _BC_EPOCHS = flags.DEFINE_integer("bc_epochs", None, "Epochs of each behaviour-cloning fit.")
+_CURRICULUM_STAGES = flags.DEFINE_integer(
+    "curriculum_stages", None, "Stages of the start-state curriculum (0: none; the last "
+    "starts at the task's own initial states).", lower_bound=0)
+_CURRICULUM_THRESHOLD = flags.DEFINE_float(
+    "curriculum_threshold", None, "Training success from the current starts that moves "
+    "them earlier.")
+_CURRICULUM_EPISODES = flags.DEFINE_integer(
+    "curriculum_episodes", None, "Teacher episodes recorded for the curriculum's starts "
+    "(its successful ones are used).", lower_bound=1)
 _RESIDUAL = flags.DEFINE_bool("residual", None, "The policy's action is added to the "
                               "--teacher's plan's: it starts as the teacher.")
 
@@ -111,6 +123,9 @@ def config_from_flags() -> config_lib.TrainConfig:
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
         contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value,
         search_budget=_SEARCH_BUDGET.value, residual=_RESIDUAL.value,
+        curriculum_stages=_CURRICULUM_STAGES.value,
+        curriculum_threshold=_CURRICULUM_THRESHOLD.value,
+        curriculum_episodes=_CURRICULUM_EPISODES.value,
         npg=dict(step_size=_STEP_SIZE.value, init_log_std=_INIT_LOG_STD.value,
                  min_log_std=_MIN_LOG_STD.value, bc_epochs=_BC_EPOCHS.value,
                  policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value)))

@@ -17,7 +17,7 @@ from dm_control.composer.observation import observable
 from dm_control.composer.variation import distributions
 
 from synergy_suite.tasks import action_spaces as action_spaces_lib
-from synergy_suite.tasks import adroit, arena as arena_lib, physics as physics_lib
+from synergy_suite.tasks import adroit, arena as arena_lib, physics as physics_lib, start_states
 
 CONTROL_TIMESTEP = physics_lib.CONTROL_TIMESTEP  # DAPG's 10 ms (frame skip 5 of 2 ms)
 PLACEMENT_CLEARANCE = 0.001  # m above the table, so a new object never penetrates it
@@ -170,6 +170,7 @@ class Relocate(composer.Task):
         self._steps = 0
         self._goal_steps = 0
         self._lifted = False
+        self._start_state = None  # start_states.StartState of the next episode only
         self._arrays_owner = None
 
     # ---- structure -------------------------------------------------------------
@@ -267,6 +268,20 @@ class Relocate(composer.Task):
         self._steps = 0
         self._goal_steps = 0
         self._lifted = False
+        if self._start_state is not None:  # after the random draws: they stay the seed's
+            start_states.restore(physics, self._target, self._start_state)
+            self._lifted = self._start_state.lifted
+            self._start_state = None
+
+    def start_next_episode_at(self, state) -> None:
+        """The next episode (only) starts from `state` (a start_states.StartState) in
+        place of its own initial state; None: its own."""
+        self._start_state = state
+
+    @property
+    def lifted(self) -> bool:
+        """Whether the object has been above the lift threshold this episode."""
+        return self._lifted
 
     def action_spec(self, physics):
         return self.action_space.action_spec()

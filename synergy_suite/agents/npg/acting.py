@@ -98,16 +98,21 @@ def episode_success(env) -> bool:
     return bool(getattr(task, "episode_success", False))
 
 
-def collect(env, snapshot: Dict[str, Any], seeds: Sequence[Tuple[int, int]],
+def collect(env, snapshot: Dict[str, Any], seeds: Sequence[Tuple[int, Any]],
             deterministic: bool = False) -> List[Tuple[int, core.Episode]]:
-    """Run one episode per (index, seed) with a fixed policy snapshot."""
+    """Run one episode per (index, seed) with a fixed policy snapshot. A seed may be a
+    (seed, start state) pair: that episode starts from the state (tasks/start_states.py;
+    None: its own initial state)."""
     actor = NPGActor(core.VariableClient(core.StaticSource({"policy": snapshot}), ["policy"]),
                      deterministic=deterministic)
     actor.update(wait=True)
     loop = core.EnvironmentLoop(env, actor)
     out = []
     for index, seed in seeds:
+        seed, start = seed if isinstance(seed, tuple) else (seed, None)
         seed_environment(env, seed)
+        if start is not None:
+            env.task.start_next_episode_at(start)
         actor.seed(seed + 1)
         last = loop.run_episode()
         out.append((index, actor.episode(last, episode_success(env), seed)))

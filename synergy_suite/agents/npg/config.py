@@ -113,6 +113,14 @@ class TrainConfig:
     final_time_limit: int = 0
     final_retries: int = 0
     final_episodes: int = 100
+    # A start-state curriculum (agents/npg/curriculum.py) with this many stages (0:
+    # none): episodes start from snapshots of the teacher's successful episodes
+    # (curriculum_episodes of them, a snapshot every curriculum_every steps), late ones
+    # first, earlier each time training success reaches curriculum_threshold.
+    curriculum_stages: int = 0
+    curriculum_threshold: float = 0.5
+    curriculum_episodes: int = 50
+    curriculum_every: int = 5
     npg: NPGConfig = NPGConfig()
 
     def __post_init__(self):
@@ -142,6 +150,18 @@ class TrainConfig:
             raise ValueError("final_time_limit and final_retries must be >= 0 and "
                              f"final_episodes >= 1, got {self.final_time_limit}, "
                              f"{self.final_retries}, {self.final_episodes}")
+        if self.curriculum_stages:
+            if self.curriculum_stages < 2:
+                raise ValueError(f"curriculum_stages must be 0 (none) or at least 2, got "
+                                 f"{self.curriculum_stages}")
+            if self.residual:
+                raise ValueError("a curriculum trains a policy that acts alone: it cannot "
+                                 "be a residual on the teacher's plan")
+            if not 0 < self.curriculum_threshold <= 1:
+                raise ValueError(f"curriculum_threshold must be in (0, 1], got "
+                                 f"{self.curriculum_threshold}")
+            if self.curriculum_episodes < 1 or self.curriculum_every < 1:
+                raise ValueError("curriculum_episodes and curriculum_every must be >= 1")
         if self.executor not in ("local", "process", "ray"):
             raise ValueError(f"executor must be local, process or ray, got {self.executor!r}")
 
@@ -174,6 +194,12 @@ RECIPES = {
     # augmented gradient.
     "dapg": dict(demo_episodes=100, teacher="search", iterations=1000, episodes_per_iteration=80,
                  time_limit=200, npg=dict(init_log_std=-1.0)),
+    # A policy that acts alone, trained from start states along the searched teacher's
+    # successful episodes, late to early (agents/npg/curriculum.py); 4 M NPG steps,
+    # scored at the paper's 1000 steps from the task's own initial states.
+    "curriculum": dict(teacher="search", curriculum_stages=6, observe_time=False,
+                       contact_cone="elliptic", iterations=500, episodes_per_iteration=40,
+                       time_limit=200, eval_every=25, final_time_limit=1000),
 }
 DEFAULT_RECIPE = "residual"
 

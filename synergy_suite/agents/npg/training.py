@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from synergy_suite.agents import executors as executors_lib
 from synergy_suite.fileio import atomic_write
-from synergy_suite.agents.npg import acting, builder
+from synergy_suite.agents.npg import acting, builder, curriculum
 from synergy_suite.agents.npg.config import NPGConfig, TrainConfig
 
 CHECKPOINT_VERSION = 1
@@ -126,12 +126,44 @@ class TrainingLoop:
             config.executor, self._env_factory, config.num_actors, config.ray_address)
         self._history: List[Dict[str, float]] = []
         self._iteration = 0
+        self._stage = 0  # of the start-state curriculum, where the config has one
         self._checkpoint_path = os.path.join(workdir, CHECKPOINT_NAME)
         resumed = self._restore_if_present()
+        self._trajectories = self._start_states(env) if config.curriculum_stages else None
         if config.demo_episodes:
             self._use_demonstrations(env, warm_start=not resumed)
         if config.residual and not resumed:
             self._evaluate_start()
+
+    def _start_states(self, env):
+        """The curriculum's start states: the teacher's successful episodes, recorded
+        once on tuning seeds and kept in the workdir."""
+        from synergy_suite.experts import search
+        from synergy_suite.tasks import start_states
+        config = self._config
+        try:
+            plan = builder.teacher_plan(config, self._env_factory, self._workdir,
+                                        self._progress)
+            trajectories = curriculum.load_or_record(
+                self._workdir, env, plan, config.curriculum_episodes, config.seed,
+                config.curriculum_every, self._progress)
+        except (start_states.StartStateError, search.TeacherError) as e:
+            raise CheckpointError(str(e)) from e
+        self._say(f"curriculum: {len(trajectories.states)} of {config.curriculum_episodes} "
+                  f"teacher episodes relocated the object; stage {self._stage + 1} of "
+                  f"{config.curriculum_stages}")
+        return trajectories
+
+    @property
+    def schedule(self) -> Optional[curriculum.Schedule]:
+        config = self._config
+        return (curriculum.Schedule(config.curriculum_stages, config.curriculum_threshold)
+                if config.curriculum_stages else None)
+
+    @property
+    def stage(self) -> int:
+        """The curriculum's stage (0-based; its last starts at the task's own states)."""
+        return self._stage
 
     def _evaluate_start(self):
         """A residual run's zero policy, which is its teacher's plan, scored as the final
@@ -205,6 +237,7 @@ class TrainingLoop:
         except ValueError as e:
             raise CheckpointError(f"{self._checkpoint_path}: {e}") from e
         self._iteration, self._history = int(state["iteration"]), list(state["history"])
+        self._stage = int(state.get("curriculum_stage", 0))
         self._write_csv()  # drop rows logged after the checkpoint: they are redone
         self._say(f"resumed {self._workdir} at iteration {self._iteration} of "
                   f"{self._config.iterations}")
@@ -222,7 +255,7 @@ class TrainingLoop:
             "config": dataclasses.asdict(self._config), "iteration": self._iteration,
             "learner": self._learner.save(), "history": self._history,
             "policy": self._learner.get_variables(["policy"])[0],
-            "shapes": (self._obs_dim, self._action_dim)})
+            "shapes": (self._obs_dim, self._action_dim), "curriculum_stage": self._stage})
 
     def run(self, stop_after: Optional[int] = None) -> List[Dict[str, float]]:
         """Train to config.iterations (or stop early after `stop_after` iterations,
@@ -271,6 +304,11 @@ class TrainingLoop:
         config = self._config
         seeds = acting.episode_seeds(config.seed, self._iteration,
                                      config.episodes_per_iteration)
+        stage = self._stage
+        if self._trajectories is not None:
+            starts = curriculum.episode_starts(self._trajectories, self.schedule, stage,
+                                               config.seed, self._iteration, len(seeds))
+            seeds = list(zip(seeds, starts))
         snapshot = self._learner.get_variables(["policy"])[0]
         start = time.perf_counter()
         episodes = self._executor.collect(snapshot, seeds)
@@ -289,6 +327,17 @@ class TrainingLoop:
             "eval_return": float("nan"),
             **metrics,
         }
+        if self._trajectories is not None:
+            row["curriculum_stage"] = stage + 1
+            row["start_fraction"] = self.schedule.window(stage)[0]
+            self._stage = self.schedule.next_stage(stage, row["success_rate"])
+            if self._stage != stage:
+                low, high = self.schedule.window(self._stage)
+                where = ("the task's own initial states" if self._stage == self.schedule.last
+                         else f"{100 * low:.0f}-{100 * high:.0f} % along the teacher's episodes")
+                self._say(f"curriculum: {100 * row['success_rate']:.0f} % success at iteration "
+                          f"{self._iteration}; episodes now start at {where} (stage "
+                          f"{self._stage + 1} of {self.schedule.stages})")
         if self._iteration % config.eval_every == 0 or self._iteration == config.iterations:
             row["eval_success_rate"], row["eval_return"] = evaluate_snapshot(
                 self._executor, self._learner.get_variables(["policy"])[0], config,
