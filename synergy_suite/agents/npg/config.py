@@ -196,10 +196,12 @@ RECIPES = {
                  time_limit=200, npg=dict(init_log_std=-1.0)),
     # A policy that acts alone, trained from start states along the searched teacher's
     # successful episodes, late to early (agents/npg/curriculum.py); 4 M NPG steps,
-    # scored at the paper's 1000 steps from the task's own initial states.
+    # scored at the paper's 1000 steps from the task's own initial states. A narrow
+    # exploration noise, so that a start in the hand is not shaken loose at once.
     "curriculum": dict(teacher="search", curriculum_stages=6, observe_time=False,
                        contact_cone="elliptic", iterations=500, episodes_per_iteration=40,
-                       time_limit=200, eval_every=25, final_time_limit=1000),
+                       time_limit=200, eval_every=25, final_time_limit=1000,
+                       npg=dict(init_log_std=-3.0, min_log_std=-4.0)),
 }
 DEFAULT_RECIPE = "residual"
 
