@@ -95,7 +95,7 @@ def with_object_bundles(config: experiment.ExperimentConfig) -> experiment.Exper
         cache, settings = _OBJECT_BUILD()
         bundles = tuple((m.label, str(on_demand.synergy_bundle(m, cache, settings)))
                         for m in meshes)
-    except (ValueError, *on_demand.BUILD_ERRORS) as e:  # a bad budget, or a failed build
+    except (ValueError, *on_demand.build_errors()) as e:  # a bad budget, or a failed build
         raise app.UsageError(str(e)) from e
     return dataclasses.replace(config, object_bundles=bundles)
 

@@ -5,7 +5,7 @@
 
 import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loads
 import numpy as np
-from absl import app, flags
+from absl import flags
 from dm_control.mujoco import engine
 from PIL import Image, ImageDraw
 

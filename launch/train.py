@@ -167,7 +167,7 @@ def _build_object(config, object_build):
         folder = on_demand.object_folder(cache, config.mesh, settings)
         print(_resume_hint("", folder), file=sys.stderr)
         sys.exit(130)
-    except on_demand.BUILD_ERRORS as e:
+    except on_demand.build_errors() as e:
         raise app.UsageError(f"building {config.mesh.label}'s synergy space: {e}") from e
     config = dataclasses.replace(config, synergy_dir=str(bundle))
     try:

@@ -159,7 +159,7 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
     lines = [f"Success % of the deterministic policy {scored}; recipe `{config.recipe}`: "
              f"{config.steps_per_run:,} NPG env steps per policy ({c.iterations} iterations "
              f"x {c.episodes_per_iteration} episodes x horizon {c.time_limit})"
-             + (f", a residual on the plan its teacher search chose (the search's env steps "
+             + (", a residual on the plan its teacher search chose (the search's env steps "
                 "in each run's teacher.json, on top)" if c.residual else "")
              + (f", {c.demo_episodes} demonstrations" if c.demo_episodes else "")
              + f", {c.contact_cone} friction cones; seeds {list(config.seeds)}. Paper: from "

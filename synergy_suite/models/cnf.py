@@ -15,13 +15,14 @@ PointFlow learns its time horizon (T = 0.5 at init); here it is fixed at 1,
 the flow-matching convention, so both objectives share one field.
 """
 
-import dataclasses
 from typing import Sequence
 
 import diffrax
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+
+from synergy_suite.models.train_configs import SolverConfig  # noqa: F401  re-exported
 
 
 class ConcatSquash(nn.Module):
@@ -47,14 +48,6 @@ class VectorField(nn.Module):
         for width in self.hidden:
             h = jnp.tanh(ConcatSquash(width)(h, context))
         return ConcatSquash(3)(h, context)
-
-
-@dataclasses.dataclass(frozen=True)
-class SolverConfig:
-    rtol: float = 1e-5  # PointFlow's tolerances
-    atol: float = 1e-5
-    max_steps: int = 4096
-    trace: str = "exact"  # or "hutchinson"
 
 
 def _solve(term, y0, t0, t1, config: SolverConfig):

@@ -20,13 +20,11 @@ from typing import Callable, Optional
 
 from synergy_suite import fileio, versions
 from synergy_suite.data import set_back, synthesis
-from synergy_suite.models import build, synergy, training
+from synergy_suite.models import train_configs
 from synergy_suite.tasks.mesh_object import MeshObject
 
 FORMAT_VERSION = 1  # of the cache folder's layout
 READY_NAME = "ready.json"  # written last: the folder holds a finished bundle
-# What a build raises for a mesh or a cache folder it cannot use; each names the problem.
-BUILD_ERRORS = (synthesis.GenerationError, set_back.PilotError, build.WorkdirMismatch)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,8 +36,8 @@ class OnDemandConfig:
     contact_clouds: int = 162
     haptic_pairs: int = 2730
     z_dim: int = 4
-    cnf: training.CNFTrainConfig = training.CNFTrainConfig()
-    regressor: training.RegressorTrainConfig = training.RegressorTrainConfig()
+    cnf: train_configs.CNFTrainConfig = train_configs.CNFTrainConfig()
+    regressor: train_configs.RegressorTrainConfig = train_configs.RegressorTrainConfig()
     seed: int = 0
     workers: int = 2  # grasp-synthesis processes; not part of the result
 
@@ -67,12 +65,21 @@ class OnDemandConfig:
             workers=self.workers, seed=self.seed, contact_clouds=self.contact_clouds,
             haptic_pairs=self.haptic_pairs, pilot=set_back.Pilot(attempts=self.pilot_attempts))
 
-    def build(self, mesh: MeshObject, folder: pathlib.Path) -> build.BuildConfig:
+    def build(self, mesh: MeshObject, folder: pathlib.Path):
+        """The synergy stage's models.build.BuildConfig."""
+        from synergy_suite.models import build
         return build.BuildConfig(
             data_dir=str(folder / "data"), workdir=str(folder / "synergy"),
             objects=(mesh.label,), z_dims=(self.z_dim,), regressor_z_dims=(self.z_dim,),
             cnf=dataclasses.replace(self.cnf, seed=self.seed),
             regressor=dataclasses.replace(self.regressor, seed=self.seed))
+
+
+def build_errors() -> tuple:
+    """What a build raises for a mesh or a cache folder it cannot use; each names the
+    problem. A function: the synergy stage's module imports JAX."""
+    from synergy_suite.models import build
+    return synthesis.GenerationError, set_back.PilotError, build.WorkdirMismatch
 
 
 def cache_key(mesh: MeshObject, config: OnDemandConfig) -> str:
@@ -133,6 +140,7 @@ def synergy_bundle(mesh: MeshObject, cache_dir, config: OnDemandConfig = OnDeman
     say(f"object stage 2 of 2: synergy space of {mesh.label} (encoder + CNF, "
         f"{config.cnf.iterations} iterations, then R(z)) in {folder / 'synergy'}; resumes if "
         "stopped")
+    from synergy_suite.models import build, synergy  # JAX: only when a space is built
     start = time.time()
     rows = build.build_object(config.build(mesh, folder), mesh.label, progress)
     times["synergy_seconds"] = time.time() - start

@@ -8,7 +8,6 @@ from (bit for bit: the PRNG key is part of the state). `train_regressor` fits
 R(z) on frozen encoder codes. One jitted step function each, built once.
 """
 
-import dataclasses
 import os
 import time
 from typing import Callable, Optional
@@ -22,33 +21,8 @@ from flax import serialization
 
 from synergy_suite import fileio
 from synergy_suite.models import cnf, metrics, pointnet, regressor
-
-OBJECTIVES = ("flow_matching", "likelihood")
-
-
-@dataclasses.dataclass(frozen=True)
-class CNFTrainConfig:
-    z_dim: int = 4
-    objective: str = "flow_matching"
-    iterations: int = 600
-    batch_clouds: int = 8
-    encoder_points: int = 1024  # subsampled per cloud and step; evaluation uses all
-    field_points: int = 512  # per cloud and step, for the objective
-    learning_rate: float = 1e-3
-    warmup: int = 50
-    penalty_weight: float = 1e-3  # PointNet's feature-transform regularizer
-    # Training solves of the likelihood objective use looser tolerances than
-    # PointFlow's 1e-5: each step solves 8 x 512 points with the trace.
-    train_solver: cnf.SolverConfig = cnf.SolverConfig(rtol=1e-3, atol=1e-3)
-    checkpoint_every: int = 100
-    seed: int = 0
-
-    def __post_init__(self):
-        if self.objective not in OBJECTIVES:
-            raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.objective!r}")
-        if self.z_dim < 1 or self.iterations < 1 or self.batch_clouds < 1:
-            raise ValueError("z_dim, iterations and batch_clouds must be positive")
-
+from synergy_suite.models.train_configs import (  # noqa: F401  re-exported
+    OBJECTIVES, CNFTrainConfig, RegressorTrainConfig)
 
 def _subsample(key, clouds, count):
     """`count` random points (with replacement) of each cloud in (B, N, 3)."""
@@ -220,14 +194,6 @@ def reconstruction_errors(state, test_clouds, z_dim: int, num_points: int, seed:
         emd.append(metrics.earth_movers_distance(target, points))
         recon.append(points)
     return float(np.mean(chamfer)), float(np.mean(emd)), np.array(recon)
-
-
-@dataclasses.dataclass(frozen=True)
-class RegressorTrainConfig:
-    iterations: int = 3000
-    batch_size: int = 256
-    learning_rate: float = 3e-4  # the paper's
-    seed: int = 0
 
 
 def train_regressor(z: np.ndarray, targets: np.ndarray, config: RegressorTrainConfig,
