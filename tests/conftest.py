@@ -1,5 +1,9 @@
 """Shared fixtures: one compiled environment per task and test module."""
 
+import os
+import shutil
+import tempfile
+
 import numpy as np
 import pytest
 
@@ -7,12 +11,25 @@ from synergy_suite import tasks
 
 
 def pytest_configure(config):
+    # One JAX compilation cache for the session, shared by pytest-xdist's workers and
+    # every train.py they start: the same learner compiled again loads from it
+    # (train.py twice: 22 s, then 12 s). Set here, before the workers spawn, and
+    # removed at the end; a cache the caller set is left alone.
+    if "JAX_COMPILATION_CACHE_DIR" not in os.environ and not hasattr(config, "workerinput"):
+        config.jax_cache_dir = tempfile.mkdtemp(prefix="synergy-suite-tests-jax-")
+        os.environ["JAX_COMPILATION_CACHE_DIR"] = config.jax_cache_dir
+        os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
     config.addinivalue_line(
         "markers", "slow: a test of minutes (JAX compilation); the README's test command "
         "leaves it out, `pytest -n 2 -m slow tests` runs it")
     config.addinivalue_line(
         "markers", "heavy: a default test of about 15 s or more; collected first, so that "
         "pytest-xdist's workers do not end waiting on one of them")
+
+
+def pytest_unconfigure(config):
+    if getattr(config, "jax_cache_dir", None):
+        shutil.rmtree(config.jax_cache_dir, ignore_errors=True)
 
 
 def pytest_collection_modifyitems(session, config, items):

@@ -364,7 +364,10 @@ class NPGLearner(core.Learner):
             "shapes": (self._obs_dim, self._action_dim, self._horizon),
             "policy_params": to_numpy(self._policy_params),
             "value_params": to_numpy(self._value_params),
-            "opt_state": to_numpy(self._opt_state),
+            # Leaves only: optax's state classes in the pickle would make every reader
+            # of a checkpoint (eval.py, actors) import JAX; restore() re-threads them.
+            "opt_state": [np.asarray(x) for x in
+                          jax.tree_util.tree_leaves(jax.device_get(self._opt_state))],
             "normalizer": (self._normalizer.mean.copy(), self._normalizer.var.copy(),
                            self._normalizer.count),
             "normalizer_frozen": self._normalizer_frozen,
