@@ -83,6 +83,10 @@ _VIDEO = flags.DEFINE_string("video", None, "Film the first --video_episodes epi
                              "write a PNG strip of key frames beside it (offscreen: "
                              "MUJOCO_GL=egl, the default, or osmesa).")
 _VIDEO_EPISODES = flags.DEFINE_integer("video_episodes", 3, "Episodes in the video.")
+_VIDEO_FPS = flags.DEFINE_float(
+    "video_fps", 25.0, "Frames per second of simulated time in the video (every k-th "
+    "control step is filmed, and each episode's end); at most 100, one per control step.",
+    lower_bound=1.0, upper_bound=100.0)
 _CAMERA = flags.DEFINE_enum("camera", relocate.GRASP_CAMERA,
                             [relocate.GRASP_CAMERA, "fixed", "front", "side"],
                             "grasp: beside and ahead of the hand, aimed at the palm (sees "
@@ -395,7 +399,8 @@ def main(argv):
         video = _video_path(label, len(jobs) > 1)
         result = evaluation.evaluate(env, policy, _EPISODES.value, video_path=video,
                                      video_episodes=_VIDEO_EPISODES.value,
-                                     camera=_CAMERA.value, episode_seeds=seeds)
+                                     video_fps=_VIDEO_FPS.value, camera=_CAMERA.value,
+                                     episode_seeds=seeds)
         print(f"{task}  {description}  {result.summary()}", flush=True)
         if video:
             from synergy_suite import video as video_lib

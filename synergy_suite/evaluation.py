@@ -63,13 +63,16 @@ def constant_policy(action) -> Policy:
 
 def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = None,
              video_episodes: int = 3, camera: str = "grasp", width: int = 640,
-             height: int = 480, progress: bool = True,
+             height: int = 480, video_fps: float = 25.0, progress: bool = True,
              episode_seeds: Optional[Sequence[int]] = None) -> EvalResult:
     """Runs `episodes` episodes, each from the environment's own random state or, with
     `episode_seeds`, seeded by its own (the episodes a training run scored). With
     `video_path`, films the first `video_episodes` from `camera` (default: the task's
     grasp camera), each frame labelled with its episode's outcome, and writes a PNG
-    strip of key frames beside the mp4."""
+    strip of key frames beside the mp4. It films every k-th control step for about
+    `video_fps` frames per second of simulated time, and each episode's last state:
+    a frame per 10 ms step would render four times as much for a video no one can
+    tell apart, and hold a 1000-step episode's 0.9 GB of frames in memory."""
     from synergy_suite import video
     from synergy_suite.tasks import seeding
     if episodes < 1:
@@ -78,6 +81,11 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
         raise ValueError(f"{episodes} episodes need as many seeds, got {len(episode_seeds)}")
     if video_path is not None and video_episodes < 1:
         raise ValueError(f"video_episodes must be at least 1, got {video_episodes}")
+    control_rate = 1.0 / env.control_timestep()
+    if video_path is not None and not 0 < video_fps <= control_rate:
+        raise ValueError(f"video_fps must be in (0, {control_rate:g}] (one frame per "
+                         f"control step at most), got {video_fps}")
+    stride = max(1, round(control_rate / video_fps))
     returns, successes, goal_steps, outcomes, initial_poses = [], [], [], [], []
     filmed: List[List[np.ndarray]] = []
     filmed_count = min(video_episodes, episodes) if video_path is not None else 0
@@ -88,14 +96,21 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
             seeding.seed_environment(env, episode_seeds[episode])
         timestep = env.reset()
         initial_poses.append(_planar_pose(env))
-        total, frames, at_target = 0.0, [], []
+        total, frames, at_target, filmed_steps = 0.0, [], [], []
+
+        def film():
+            frames.append(env.physics.render(height, width, camera_id=camera))
+            at_target.append(env.task.goal_steps)
+            filmed_steps.append(env.task.steps)
+
         while True:
-            if record:
-                frames.append(env.physics.render(height, width, camera_id=camera))
-                at_target.append(env.task.goal_steps)
+            if record and env.task.steps % stride == 0:
+                film()
             timestep = env.step(policy(timestep))
             total += timestep.reward
             if timestep.last():
+                if record:
+                    film()  # the episode's end, whatever the stride
                 break
         returns.append(total)
         successes.append(env.task.episode_success)
@@ -103,12 +118,13 @@ def evaluate(env, policy: Policy, episodes: int, video_path: Optional[str] = Non
         outcomes.append(env.task.episode_outcome(env.physics))
         if record:
             filmed.append(video.annotate(frames, episode, filmed_count, outcomes[-1],
-                                         at_target, env.task.config.success_steps + 1))
+                                         at_target, env.task.config.success_steps + 1,
+                                         steps=filmed_steps))
         bar.set_postfix(success=f"{100 * np.mean(successes):.0f}%",
                         ret=f"{np.mean(returns):.1f}")
     if video_path is not None:
         video.write_video(video_path, [f for frames in filmed for f in frames],
-                          fps=round(1.0 / env.control_timestep()))
+                          fps=control_rate / stride)
         video.write_strip(video.strip_path(video_path), filmed)
     return EvalResult(np.array(returns), np.array(successes, bool), np.array(goal_steps),
                       np.array(outcomes, dtype=str), np.array(initial_poses).reshape(-1, 3))

@@ -8,7 +8,7 @@ one row each, for a page or an issue where a video does not play.
 
 import io
 import os
-from typing import List, Sequence
+from typing import List, Optional, Sequence
 
 import numpy as np
 
@@ -23,15 +23,19 @@ def _font(size: int):
 
 
 def annotate(frames: Sequence[np.ndarray], episode: int, episodes: int, outcome: str,
-             goal_steps: Sequence[int], needed: int) -> List[np.ndarray]:
-    """Copies of one episode's frames with its banner: `goal_steps[t]` is how many
-    steps before frame t had the object at the target, `needed` how many success takes."""
+             goal_steps: Sequence[int], needed: int,
+             steps: Optional[Sequence[int]] = None) -> List[np.ndarray]:
+    """Copies of one episode's frames with its banner: `steps[i]` is frame i's control
+    step (default: i), `goal_steps[i]` how many steps before it had the object at the
+    target, `needed` how many success takes."""
     from PIL import Image, ImageDraw
-    if len(goal_steps) != len(frames):
-        raise ValueError(f"{len(frames)} frames but {len(goal_steps)} goal-step counts")
+    steps = range(len(frames)) if steps is None else steps
+    if len(goal_steps) != len(frames) or len(steps) != len(frames):
+        raise ValueError(f"{len(frames)} frames but {len(goal_steps)} goal-step counts and "
+                         f"{len(steps)} steps")
     success = outcome == "success"
     labelled = []
-    for t, (frame, at_target) in enumerate(zip(frames, goal_steps)):
+    for t, frame, at_target in zip(steps, frames, goal_steps):
         image = Image.fromarray(np.asarray(frame, np.uint8))
         size = max(10, image.height // 24)
         draw = ImageDraw.Draw(image)

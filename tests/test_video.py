@@ -21,6 +21,13 @@ def test_the_banner_shows_the_outcome_in_its_colour_and_the_rest_is_kept():
     assert not np.array_equal(won[0], won[2])  # the step and target count change
     with pytest.raises(ValueError, match="3 frames but 2 goal-step counts"):
         video.annotate(_frames(3), 0, 1, "success", [0, 1], 26)
+    with pytest.raises(ValueError, match="3 frames but 3 goal-step counts and 2 steps"):
+        video.annotate(_frames(3), 0, 1, "success", [0, 1, 2], 26, steps=[0, 4])
+    # The banner names each frame's own step: frames 4 steps apart differ from
+    # frames 1 step apart where nothing else changes.
+    spaced = video.annotate(_frames(2), 0, 1, "success", [0, 0], 26, steps=[0, 4])
+    dense = video.annotate(_frames(2), 0, 1, "success", [0, 0], 26)
+    assert np.array_equal(spaced[0], dense[0]) and not np.array_equal(spaced[1], dense[1])
 
 
 def test_the_strip_has_a_row_per_episode_of_evenly_spaced_frames(tmp_path):

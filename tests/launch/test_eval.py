@@ -43,7 +43,7 @@ def test_eval_writes_a_video(tmp_path):
     assert result.returncode == 0, result.stderr
     with imageio.get_reader(str(video)) as reader:
         frames = [frame for frame in reader]
-    assert len(frames) == 12
+    assert len(frames) == 4  # steps 0, 4 and 8 at 25 frames/s, and the end (12)
     assert frames[0].shape == (480, 640, 3) and frames[0].std() > 10  # not blank
     assert sorted(os.listdir(tmp_path)) == ["clip.mp4", "clip.png"]  # no temp left
     strip = imageio.imread(str(tmp_path / "clip.png"))
@@ -54,15 +54,18 @@ def test_eval_writes_a_video(tmp_path):
 def test_eval_films_several_episodes_each_labelled(tmp_path):
     video = tmp_path / "three.mp4"
     result = _run("--task=relocate_apple", "--policy=random", "--episodes=4",
-                  "--time_limit=5", "--video_episodes=3", f"--video={video}")
+                  "--time_limit=5", "--video_episodes=3", "--video_fps=100",
+                  f"--video={video}")
     assert result.returncode == 0, result.stderr
     with imageio.get_reader(str(video)) as reader:
-        assert sum(1 for _ in reader) == 3 * 5
+        assert sum(1 for _ in reader) == 3 * 6  # every step of 5, and the end
     strip = imageio.imread(str(tmp_path / "three.png"))
     assert strip.shape[0] == 3 * 240  # one row per filmed episode
     bad = _run("--task=relocate_apple", "--episodes=1", "--video_episodes=0",
                f"--video={video}")
     assert bad.returncode == 2 and "--video_episodes must be at least 1" in bad.stderr
+    slow = _run("--task=relocate_apple", "--episodes=1", "--video_fps=0", f"--video={video}")
+    assert slow.returncode == 2 and "flag --video_fps=0" in slow.stderr, slow.stderr
 
 
 def test_eval_rejects_an_unknown_task_cleanly():
