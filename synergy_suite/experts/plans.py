@@ -112,16 +112,19 @@ class RelocatePlan:
         return cls(**{"set_back": float(set_back), "align_yaw": True, **overrides})
 
 
-def grasp_data_set_back(env, progress: bool = False) -> float:
+def grasp_data_set_back(env, progress: bool = False, pilot=None) -> float:
     """The middle of the set-back band of the grasp data of `env`'s object.
 
     Read from the synergy bundle the grasp data made (the action space's own, else
     the package's for this object), where it records the band; else the set-back
-    pilot (data/set_back.py) chooses it now on `env`, which takes about a minute.
+    pilot (data/set_back.py) chooses it now, about a minute: for a mesh, as its grasp
+    data would (the synthesis scene and cone, the same seeds), whatever scene and
+    cone `env` trains in; for a prop given directly, on `env` itself. `pilot`: a
+    set_back.Pilot in place of the default.
     """
     from tqdm import tqdm
 
-    from synergy_suite.data import grasps, set_back
+    from synergy_suite.data import grasps, set_back, synthesis
     from synergy_suite.models import decoder as decoder_lib  # NumPy only
     name = env.task.prop.mjcf_model.model
     for folder in (getattr(env.task.action_space, "bundle_dir", None),
@@ -129,10 +132,17 @@ def grasp_data_set_back(env, progress: bool = False) -> float:
         band = None if folder is None else set_back.recorded_band(folder)
         if band is not None:
             return (band[0] + band[1]) / 2
-    pilot, mesh = set_back.Pilot(), grasps.densified_mesh(env.task.prop)
-    kept = [set_back.kept_in_band(env, mesh, band, pilot.seeds(0, i)) for i, band in tqdm(
-        list(enumerate(pilot.bands)), desc=f"set-back pilot, {name}", unit="band",
-        disable=not progress)]
+    pilot = pilot or set_back.Pilot()
+    bands = tqdm(list(range(len(pilot.bands))), desc=f"set-back pilot, {name}", unit="band",
+                 disable=not progress)
+    source = env.task.source
+    if source is not None:
+        config = synthesis.GenerationConfig(objects=(source,), pilot=pilot)
+        kept = [synthesis.run_pilot_band(source, i, config) for i in bands]
+    else:
+        mesh = grasps.densified_mesh(env.task.prop)
+        kept = [set_back.kept_in_band(env, mesh, pilot.bands[i], pilot.seeds(0, i))
+                for i in bands]
     low, high = set_back.choose(pilot, kept)
     return (low + high) / 2
 

@@ -59,8 +59,8 @@ def build_task(name, **task_kwargs) -> Relocate:
         synergy_dir = task_kwargs.pop("synergy_dir", None)
         action_space = task_kwargs.pop("action_space", "joints")
         return Relocate(name.make_prop(), action_space=action_space,
-                        config=RelocateConfig(**task_kwargs), object_name=name.label,
-                        synergy_dir=synergy_dir)
+                        config=RelocateConfig(**task_kwargs), source=name,
+                        object_name=name.label, synergy_dir=synergy_dir)
     _check_name(name)
     try:
         return _CONSTRUCTORS[name](**task_kwargs)

@@ -105,8 +105,10 @@ class Relocate(composer.Task):
     def __init__(self, prop, action_space: str = "joints",
                  config: RelocateConfig = RelocateConfig(),
                  arena: Optional[arena_lib.TableArena] = None,
-                 hand: Optional[adroit.AdroitHand] = None, **action_space_kwargs):
+                 hand: Optional[adroit.AdroitHand] = None, source=None,
+                 **action_space_kwargs):
         self._config = config
+        self._source = source  # the MeshObject the prop was made from, if any
         self._arena = arena or arena_lib.TableArena()
         self._hand = hand or adroit.AdroitHand()
         self._prop = prop
@@ -189,6 +191,12 @@ class Relocate(composer.Task):
     @property
     def prop(self):
         return self._prop
+
+    @property
+    def source(self):
+        """The MeshObject the prop was made from (tasks.load of a mesh), else None:
+        what rebuilds the same object in another scene."""
+        return self._source
 
     @property
     def target_site(self):

@@ -94,3 +94,20 @@ def test_train_and_eval_take_a_mesh(cup, tmp_path):
     orphan = subprocess.run([sys.executable, os.path.join(ROOT, "launch", "eval.py"),
                              "--density=300"], cwd=ROOT, capture_output=True, text=True)
     assert orphan.returncode == 2 and "--density describes a --mesh" in orphan.stderr
+
+
+def test_a_mesh_without_grasp_data_gets_the_set_back_its_grasp_data_would_choose(cup, tmp_path):
+    """The teacher's fallback pilot runs as grasp synthesis runs it (its scene, its
+    cone, its seeds), whatever cone the task trains in."""
+    from synergy_suite.data import set_back, synthesis
+    from synergy_suite.experts import plans
+    described = MeshObject.describe(cup)
+    pilot = set_back.Pilot(bands=((0.01, 0.03), (0.03, 0.05), (0.05, 0.07)), attempts=2)
+    chosen = synthesis.choose_bands(tmp_path / "data", synthesis.GenerationConfig(
+        objects=(described,), pilot=pilot, workers=0), progress=False)[described]
+    expected = sum(chosen["band"]) / 2
+    for cone in ("elliptic", "pyramidal"):
+        env = tasks.load(described, seed=0, time_limit=5, contact_cone=cone)
+        env.reset()
+        assert env.task.source == described
+        assert plans.grasp_data_set_back(env, pilot=pilot) == pytest.approx(expected)
