@@ -144,8 +144,8 @@ def _object_build(config: config_lib.TrainConfig):
 
 
 def _resume_hint(workdir: str, object_folder=None) -> str:
+    command = " ".join(shlex.quote(a) for a in ["python", *sys.argv])
     if object_folder is not None:
-        command = " ".join(shlex.quote(a) for a in ["python", *sys.argv])
         return (f"stopped while building the object: what is built is kept in "
                 f"{object_folder}. Resume with: {command}")
     try:
@@ -154,7 +154,6 @@ def _resume_hint(workdir: str, object_folder=None) -> str:
     except (OSError, training.CheckpointError):
         kept = ("the teacher search is kept, no NPG iteration yet" if os.path.exists(
             os.path.join(workdir, teacher.FILE_NAME)) else "nothing was kept yet")
-    command = " ".join(shlex.quote(a) for a in ["python", *sys.argv])
     return f"stopped: {kept}. Resume with: {command}"
 
 
