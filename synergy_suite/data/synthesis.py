@@ -129,12 +129,17 @@ def band_path(out, object_name: str) -> pathlib.Path:
 
 def chosen_band(out, object_name: str, config: GenerationConfig):
     """The set-back band the pilot chose for `object_name` under `out`, or None."""
+    chosen = _pilot_choice(out, object_name, config)
+    return None if chosen is None else chosen["band"]
+
+
+def _pilot_choice(out, object_name, config: GenerationConfig):
+    """The pilot's set_back.json for `object_name` under `out` (band and counts), or None."""
     try:
-        chosen = set_back.read(band_path(out, object_name), config.pilot, config.seed,
-                               config.physics, described(object_name))
+        return set_back.read(band_path(out, object_name), config.pilot, config.seed,
+                             config.physics, described(object_name))
     except set_back.PilotError as e:
         raise GenerationError(str(e)) from e
-    return None if chosen is None else chosen["band"]
 
 
 def run_pilot_band(object_name: str, band: int, config: GenerationConfig) -> int:
@@ -276,13 +281,31 @@ def pilot_table(config: GenerationConfig, chosen: Dict[str, dict]) -> str:
 
 def generate(out, config: GenerationConfig, progress: bool = True) -> Dict[str, dict]:
     """Runs (or resumes) grasp generation for every object of `config`: the set-back
-    pilot of each object, then its chunks."""
+    pilot of each object, then its chunks. A GenerationError before any chunk when an
+    object's pilot kept no grasp in any band."""
     if config.workers <= 0:
         _run_pilots(out, config, None, progress)
+        _refuse_ungraspable(out, config)
         return _generate_chunks(out, config, None, progress)
     with _pool(config) as pool:
         _run_pilots(out, config, pool, progress)
+        _refuse_ungraspable(out, config)
         return _generate_chunks(out, config, pool, progress)
+
+
+def _refuse_ungraspable(out, config: GenerationConfig) -> None:
+    """Fails fast where the pilot found nothing: with none of its attempts kept, the
+    chunks would spend max_attempts for a few grasps at best (a wide bowl: 0 of 210
+    in the pilot, then 19 of 3000)."""
+    for name in config.objects:
+        chosen = _pilot_choice(out, name, config)
+        if chosen is not None and not any(chosen["kept"]):
+            tried = len(config.pilot.bands) * config.pilot.attempts
+            raise GenerationError(
+                f"{label(name)}: the set-back pilot kept none of its {tried} attempts in "
+                f"any band ({band_path(out, name)}); the synthesizer's approach (the palm "
+                "over the object's centre, fingers closing across it) does not grasp "
+                "this shape, so its grasp attempts were not started")
 
 
 def _generate_chunks(out, config: GenerationConfig, pool, progress: bool):

@@ -186,3 +186,19 @@ def test_config_rejects_unknown_objects():
 def test_config_refuses_datasets_too_small_to_split(field, value, says):
     with pytest.raises(ValueError, match=says):
         synthesis.GenerationConfig(objects=("apple",), **{field: value})
+
+
+def test_a_shape_the_pilot_cannot_grasp_stops_before_any_chunk(tmp_path, monkeypatch):
+    import trimesh
+    from synergy_suite.tasks import MeshObject
+    monkeypatch.setenv("SYNERGY_SUITE_CACHE", str(tmp_path / "cache"))
+    path = tmp_path / "table top.stl"
+    trimesh.creation.box(extents=(0.3, 0.3, 0.01)).export(path)  # wider than the hand
+    plate = MeshObject.describe(path)
+    config = dataclasses.replace(CONFIG, objects=(plate,), pilot=set_back.Pilot(attempts=1))
+    out = tmp_path / "data"
+    with pytest.raises(synthesis.GenerationError, match="kept none of its 7 attempts"):
+        synthesis.generate(out, config, progress=False)
+    assert not list((out / "grasps" / plate.label).glob("chunk_*.npz"))
+    with pytest.raises(synthesis.GenerationError, match="table_top"):  # again, at once
+        synthesis.generate(out, config, progress=False)
