@@ -152,8 +152,13 @@ def _resume_hint(workdir: str, object_folder=None) -> str:
         done = training.load_checkpoint(os.path.join(workdir, training.CHECKPOINT_NAME))
         kept = f"the checkpoint at iteration {done['iteration']} keeps the run"
     except (OSError, training.CheckpointError):
-        kept = ("the teacher search is kept, no NPG iteration yet" if os.path.exists(
-            os.path.join(workdir, teacher.FILE_NAME)) else "nothing was kept yet")
+        trials = len(teacher.TrialJournal(os.path.join(workdir, teacher.TRIALS_NAME)))
+        if os.path.exists(os.path.join(workdir, teacher.FILE_NAME)):
+            kept = "the teacher search is kept, no NPG iteration yet"
+        elif trials:
+            kept = f"the teacher search's {trials} finished trials are kept"
+        else:
+            kept = "nothing was kept yet"
     return f"stopped: {kept}. Resume with: {command}"
 
 

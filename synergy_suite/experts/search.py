@@ -24,11 +24,14 @@ Rounds, each on fresh episodes, the arm always feeding its gravity forward:
    gains most from that is not the 200-step winner.
 Every episode is seeded from the run's seed with a salt of its own (tuning
 episodes: never the training or evaluation ones), so the choice is deterministic;
-it is kept in the workdir (`teacher.json`) with the env steps it cost.
+it is kept in the workdir (`teacher.json`) with the env steps it cost. Until then
+each finished trial is appended to `teacher_trials.jsonl` there, so a search that
+is stopped resumes at its next trial and chooses what an unbroken one would.
 """
 
 import concurrent.futures
 import dataclasses
+import hashlib
 import itertools
 import json
 import os
@@ -46,6 +49,7 @@ HELP = ("Scripted plan of the demonstrations and of a residual policy: default (
         "geometry, grasp synergy, closing schedule at the scoring horizon; "
         "experts/search.py).")
 FILE_NAME = "teacher.json"
+TRIALS_NAME = "teacher_trials.jsonl"  # the finished trials of a search not yet chosen
 _SELECTION_SALT = 7_331  # tuning episodes differ from demonstrations, training, evaluation
 
 
@@ -138,31 +142,93 @@ def _score_in_worker(candidate, seeds, retries):
     return _score(_WORKER_ENV, dataclasses.replace(plan_from(candidate), retries=retries), seeds)
 
 
+class TrialJournal:
+    """The finished trials of one search, one JSON line each, appended as they end.
+    A trial is keyed by everything its score depends on (plan, episodes, re-grasps,
+    horizon), so a resumed search reuses exactly the trials it would run again.
+    A line cut short by a crash is ignored (that trial runs again)."""
+
+    def __init__(self, path: Optional[str]):
+        self.path, self._scores, self._cut = path, {}, False
+        if path is None or not os.path.exists(path):
+            return
+        with open(path) as f:
+            text = f.read()
+        self._cut = bool(text) and not text.endswith("\n")
+        for line in text.splitlines():
+            try:
+                row = json.loads(line)
+                self._scores[row["key"]] = (int(row["successes"]), float(row["mean_return"]))
+            except (ValueError, KeyError, TypeError):
+                continue
+
+    def __len__(self):
+        return len(self._scores)
+
+    @staticmethod
+    def key(candidate: Dict, seeds: Sequence[int], retries: int, time_limit: int) -> str:
+        text = json.dumps([candidate, [int(s) for s in seeds], retries, time_limit],
+                          sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def get(self, key: str) -> Optional[Tuple[int, float]]:
+        return self._scores.get(key)
+
+    def put(self, key: str, score: Tuple[int, float]):
+        self._scores[key] = score
+        if self.path is None:
+            return
+        os.makedirs(os.path.dirname(os.path.abspath(self.path)), exist_ok=True)
+        with open(self.path, "a") as f:
+            if self._cut:  # end the cut line, so this one stays whole
+                f.write("\n")
+                self._cut = False
+            f.write(json.dumps(dict(key=key, successes=int(score[0]),
+                                    mean_return=float(score[1]))) + "\n")
+
+    def remove(self):
+        if self.path is not None and os.path.exists(self.path):
+            os.unlink(self.path)
+
+
 class _Trials:
     """Scores (candidate, seeds) jobs here on `env`, or in `workers` spawned processes
     that each build the same task from `factory`. Each job's score depends on its plan
     and seeds only, so the choice is the same however many workers ran it."""
 
-    def __init__(self, env, factory: Optional[Callable] = None, workers: int = 1):
+    def __init__(self, env, factory: Optional[Callable] = None, workers: int = 1,
+                 journal: Optional[TrialJournal] = None):
         self._env, self._pool = env, None
+        self._journal = TrialJournal(None) if journal is None else journal
         if factory is not None and workers > 1:
             self._pool = processes.spawn_pool(workers, _init_worker, (factory,))
 
     def score(self, jobs, desc: str, progress: bool, retries: int = 0):
-        """[(successes, mean return)] of each (candidate, seeds) job, in order."""
-        bar = tqdm(total=len(jobs), desc=desc, unit="plan", disable=not progress)
+        """[(successes, mean return)] of each (candidate, seeds) job, in order; the
+        journal's trials are reused and each new one is added to it as it ends."""
+        time_limit = self._env.task.config.time_limit
+        keys = [TrialJournal.key(c, s, retries, time_limit) for c, s in jobs]
+        scores = [self._journal.get(k) for k in keys]
+        todo = [i for i, score in enumerate(scores) if score is None]
+        bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=desc, unit="plan",
+                   disable=not progress)
         try:
             if self._pool is None:
-                scores = []
-                for candidate, seeds in jobs:
-                    scores.append(_score(self._env, dataclasses.replace(
-                        plan_from(candidate), retries=retries), seeds))
+                for i in todo:
+                    candidate, seeds = jobs[i]
+                    scores[i] = _score(self._env, dataclasses.replace(
+                        plan_from(candidate), retries=retries), seeds)
+                    self._journal.put(keys[i], scores[i])
                     bar.update(1)
                 return scores
-            futures = [self._pool.submit(_score_in_worker, c, s, retries) for c, s in jobs]
-            for _ in concurrent.futures.as_completed(futures):
+            futures = {self._pool.submit(_score_in_worker, *jobs[i], retries): i
+                       for i in todo}
+            for future in concurrent.futures.as_completed(futures):
+                i = futures[future]
+                scores[i] = future.result()
+                self._journal.put(keys[i], scores[i])
                 bar.update(1)
-            return [f.result() for f in futures]
+            return scores
         finally:
             bar.close()
 
@@ -221,20 +287,21 @@ def _ranked(scored):
 
 def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
                 retries: int = 0, progress: bool = True, factory: Optional[Callable] = None,
-                horizon_factory: Optional[Callable] = None,
-                workers: int = 1) -> Dict[str, object]:
+                horizon_factory: Optional[Callable] = None, workers: int = 1,
+                journal: Optional[TrialJournal] = None) -> Dict[str, object]:
     """The rounds of the module docstring on `env` (the training horizon) and
     `horizon_env` (the same task at the scoring horizon, where plans re-grasp up to
     `retries` times; None: no horizon round). With `factory` (and `horizon_factory`)
-    building those tasks, `workers` processes share each round. Returns the chosen
-    plan, every finalist's scores and the env steps spent."""
+    building those tasks, `workers` processes share each round. Trials already in
+    `journal` are reused; new ones are added to it. Returns the chosen plan, every
+    finalist's scores and the env steps spent (the reused trials' included)."""
     candidates = candidate_plans(env, search)
     rounds = [seeding.episode_seeds(seed + _SELECTION_SALT, r, n) for r, n in enumerate(
         (search.screen_episodes, search.final_episodes, search.semifinal_episodes))]
     screen_seeds, final_seeds, semifinal_seeds = rounds
     time_limit = env.task.config.time_limit
     episodes = 0
-    trials = _Trials(env, factory, workers)
+    trials = _Trials(env, factory, workers, journal)
     try:
         scores = trials.score([(c, screen_seeds) for c in candidates],
                               "teacher search: screen", progress)
@@ -271,7 +338,7 @@ def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
         horizon_seeds = seeding.episode_seeds(seed + _SELECTION_SALT, 3,
                                               search.horizon_episodes)
         jobs = [(_closing(f["plan"], d), d) for f in finals for d in search.close_durations]
-        trials = _Trials(horizon_env, horizon_factory, workers)
+        trials = _Trials(horizon_env, horizon_factory, workers, journal)
         try:
             scores = trials.score([(plan, horizon_seeds) for plan, _ in jobs],
                                   f"teacher search: {horizon} steps", progress, retries)
@@ -298,7 +365,7 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
               workers: int = 1):
     """The run's scripted plan: `default`, or the search's choice, read back from
     `workdir` where an earlier start chose it, else searched now (search_plan's
-    arguments) and kept there."""
+    arguments; the trials of a stopped search resumed from `workdir`) and kept there."""
     from synergy_suite.experts import plans
     check_name(name)
     if name == "default":
@@ -311,9 +378,11 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
             raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it "
                                "to search again") from e
+    journal = TrialJournal(None if workdir is None else os.path.join(workdir, TRIALS_NAME))
     chosen = search_plan(env, seed, search, horizon_env, retries, progress, factory,
-                         horizon_factory, workers)
+                         horizon_factory, workers, journal)
     if path is not None:
         os.makedirs(workdir, exist_ok=True)
         atomic_write(path, json.dumps(chosen, indent=1).encode())
+    journal.remove()
     return plan_from(chosen["plan"])

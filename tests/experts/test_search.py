@@ -126,6 +126,38 @@ def test_the_horizon_round_scores_every_finalist_and_closing_at_its_horizon():
                                                      pytest.approx(trials[1]["mean_return"]))
 
 
+def test_a_stopped_search_resumes_at_its_next_trial_and_chooses_the_same(tmp_path,
+                                                                          monkeypatch):
+    env = _env("joints", "relocate_apple", 30)
+    tiny = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=1)
+    unbroken = search.search_plan(env, 5, tiny, progress=False)
+    jobs = 4 + 3 + 2  # screen, semifinal, final
+    score, calls = search._score, []
+
+    def stopped_at_the_sixth(*args):
+        calls.append(args)
+        if len(calls) == 6:
+            raise KeyboardInterrupt
+        return score(*args)
+    monkeypatch.setattr(search, "_score", stopped_at_the_sixth)
+    with pytest.raises(KeyboardInterrupt):
+        search.make_plan(str(tmp_path), env, "search", 5, progress=False, search=tiny)
+    journal = tmp_path / search.TRIALS_NAME
+    assert len(journal.read_text().splitlines()) == 5
+    assert len(search.TrialJournal(str(journal))) == 5
+    assert not (tmp_path / search.FILE_NAME).exists()
+    with open(journal, "a") as f:
+        f.write('{"key": "cut short by a cra')  # a crash mid-line: ignored, not fatal
+    calls.clear()
+    monkeypatch.setattr(search, "_score", lambda *args: calls.append(args) or score(*args))
+    plan = search.make_plan(str(tmp_path), env, "search", 5, progress=False, search=tiny)
+    assert len(calls) == jobs - 5  # only the trials not yet run
+    assert plan == search.plan_from(unbroken["plan"])
+    assert json.loads((tmp_path / search.FILE_NAME).read_text()) == json.loads(
+        json.dumps(unbroken))
+    assert not journal.exists()  # chosen: the trials are in teacher.json's counts
+
+
 @pytest.mark.heavy
 def test_make_plan_keeps_its_choice_and_refuses_a_broken_file(tmp_path, monkeypatch):
     env = _env("synergy")
