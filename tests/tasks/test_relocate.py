@@ -230,14 +230,23 @@ def test_object_rests_stably_for_two_seconds(task_env):
         physics = env.physics
         hold = hold_action(env)
         start_pos, start_quat = [x.copy() for x in task.prop.get_pose(physics)]
-        for _ in range(200):  # 200 x 0.01 s
+        for _ in range(100):  # 100 x 0.01 s: drops its 1 mm clearance and settles
+            env.step(hold)
+        settled_pos, settled_quat = [x.copy() for x in task.prop.get_pose(physics)]
+        for _ in range(100):  # the second second: at rest
             env.step(hold)
         pos, quat = task.prop.get_pose(physics)
-        velocity, angular = task.prop.get_velocity(physics)
         assert np.linalg.norm(pos - start_pos) < 0.002  # 1 mm placement clearance + contact
-        assert 2 * np.degrees(np.arccos(min(1.0, abs(quat @ start_quat)))) < 0.5
-        assert np.linalg.norm(velocity) < 1e-3 and np.linalg.norm(angular) < 1e-2
+        assert _degrees_between(quat, start_quat) < 0.5
         assert pos[2] == pytest.approx(task.prop.rest_height, abs=0.001)
+        # No creep: instantaneous velocities jitter (up to 0.03 rad/s for the apple in
+        # soft contact), so the test is the pose's change over the whole second.
+        assert np.linalg.norm(pos - settled_pos) < 1e-4
+        assert _degrees_between(quat, settled_quat) < 0.1
+
+
+def _degrees_between(quat, other) -> float:
+    return 2 * np.degrees(np.arccos(min(1.0, abs(float(np.dot(quat, other))))))
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
