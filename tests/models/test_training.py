@@ -25,9 +25,20 @@ SMALL = training.CNFTrainConfig(iterations=40, batch_clouds=4, encoder_points=64
 
 
 @pytest.mark.heavy
-def test_flow_matching_training_reduces_the_loss():
-    _, history = training.train_cnf(_toy_clouds(), SMALL, progress=False)
+def test_flow_matching_training_reduces_the_loss_and_refuses_foreign_checkpoints(tmp_path):
+    """One training run (its step compiles once): the loss falls; its checkpoint is
+    refused by another configuration, and a broken one is refused and left as is."""
+    path = tmp_path / "ckpt.msgpack"
+    _, history = training.train_cnf(_toy_clouds(), SMALL, checkpoint_path=str(path),
+                                    progress=False)
     assert np.mean(history["loss"][-10:]) < 0.8 * np.mean(history["loss"][:5])
+    with pytest.raises(training.CheckpointError, match="another configuration"):
+        training.train_cnf(_toy_clouds(), dataclasses.replace(SMALL, z_dim=16),
+                           checkpoint_path=str(path), progress=False)
+    path.write_bytes(b"garbage")
+    with pytest.raises(training.CheckpointError, match="not a readable"):
+        training.train_cnf(_toy_clouds(), SMALL, checkpoint_path=str(path), progress=False)
+    assert path.read_bytes() == b"garbage"
 
 
 @pytest.mark.slow  # a minute of compiling the ODE solve's gradient
@@ -52,20 +63,6 @@ def test_resumed_training_equals_uninterrupted(tmp_path):
     for a, b in zip(jax.tree_util.tree_leaves(whole["params"]),
                     jax.tree_util.tree_leaves(resumed["params"])):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
-
-
-@pytest.mark.heavy
-def test_broken_or_foreign_cnf_checkpoints_are_refused(tmp_path):
-    config = dataclasses.replace(SMALL, iterations=2, checkpoint_every=1)
-    path = tmp_path / "ckpt.msgpack"
-    training.train_cnf(_toy_clouds(), config, checkpoint_path=str(path), progress=False)
-    with pytest.raises(training.CheckpointError, match="another configuration"):
-        training.train_cnf(_toy_clouds(), dataclasses.replace(config, z_dim=16),
-                           checkpoint_path=str(path), progress=False)
-    path.write_bytes(b"garbage")
-    with pytest.raises(training.CheckpointError, match="not a readable"):
-        training.train_cnf(_toy_clouds(), config, checkpoint_path=str(path), progress=False)
-    assert path.read_bytes() == b"garbage"
 
 
 def test_regressor_fits_a_small_synthetic_mapping():
