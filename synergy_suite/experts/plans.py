@@ -23,6 +23,7 @@ from typing import Optional, Tuple
 import mujoco
 import numpy as np
 
+from synergy_suite import portable
 from synergy_suite.tasks import adroit, kinematics
 from synergy_suite.tasks.kinematics import grasp_yaw
 from synergy_suite.tasks.action_spaces import ARM_AND_WRIST
@@ -225,7 +226,8 @@ class ScriptedRelocatePolicy:
         position, quaternion = task.prop.get_pose(physics)
         rotation = np.empty(9)
         mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
-        center = position + rotation.reshape(3, 3) @ kinematics.grasp_center(task.prop)
+        center = position + portable.matvec(rotation.reshape(3, 3),
+                                            kinematics.grasp_center(task.prop))
         center = center - [0.0, 0.0, plan.grasp_depth]
         if not plan.align_yaw:
             self._grasp_point = center + np.array([0.0, -plan.set_back, 0.0])

@@ -12,6 +12,7 @@ from typing import List, Tuple
 
 import numpy as np
 
+from synergy_suite import portable
 from synergy_suite.tasks.adroit import FINGER_JOINTS
 
 DECODER_FILE = "policy_decoder.npz"
@@ -47,10 +48,12 @@ class SynergyDecoder:
     def __init__(self, object_name, layers, z_low, z_high, joint_mean, joint_std,
                  pca_mean, pca_components, pca_low, pca_high):
         self.object_name = object_name
-        # float32: the three 256x256 matrices then fit in a core's L2 cache, which
-        # halves the decoding time per step against float64.
+        # Stored as float32 (half the file); decoded in float64 with CPU-independent
+        # sums (synergy_suite.portable), so a rollout's actions replay on any machine.
         self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32))
                        for w, b in layers]
+        self._dense = [portable.Dense(w, b) for w, b in self.layers]
+        self._eigengrasps = portable.Dense(pca_components, pca_mean)
         self.z_low, self.z_high = np.asarray(z_low, np.float64), np.asarray(z_high, np.float64)
         self.joint_mean = np.asarray(joint_mean, np.float64)
         self.joint_std = np.asarray(joint_std, np.float64)
@@ -65,14 +68,13 @@ class SynergyDecoder:
 
     def joint_angles(self, z) -> np.ndarray:
         """R(z) for one latent (z_dim,) or a batch (B, z_dim)."""
-        x = np.asarray(z, np.float32)
-        for w, b in self.layers[:-1]:
-            x = np.maximum(x @ w + b, 0.0)
-        w, b = self.layers[-1]
-        return (x @ w + b).astype(np.float64) * self.joint_std + self.joint_mean
+        x = np.asarray(z, np.float64)
+        for dense in self._dense[:-1]:
+            x = np.maximum(dense(x), 0.0)
+        return self._dense[-1](x) * self.joint_std + self.joint_mean
 
     def eigengrasp_angles(self, coefficients) -> np.ndarray:
-        return self.pca_mean + np.asarray(coefficients, np.float64) @ self.pca_components
+        return self._eigengrasps(coefficients)
 
     def save(self, path):
         from synergy_suite import fileio

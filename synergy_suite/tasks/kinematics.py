@@ -8,14 +8,13 @@ forearm's weight, so lifting takes its largest command.
 """
 
 import dataclasses
-import logging
 from typing import Dict, Optional
 
 import mujoco
 import numpy as np
-from dm_control.utils import inverse_kinematics
 
-from synergy_suite.tasks import adroit
+from synergy_suite import portable
+from synergy_suite.tasks import adroit, ik
 
 # The hand reaches down by pitching (ARRx); ARTy only lifts from home.
 PLACING_JOINTS = ("ARTx", "ARTz", "ARRx", "ARRy", "ARRz")
@@ -63,12 +62,6 @@ def _posed_copy(physics, hand, joints: Dict[str, float]):
     return physics
 
 
-def _unreachable_warning(record) -> bool:
-    """False for dm_control's IK warning that a target was not reached exactly: plans
-    aim at targets beyond the arm's reach on purpose and clip, so it is expected."""
-    return not record.getMessage().startswith("Failed to converge after")
-
-
 def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
               fixed: Optional[Dict[str, float]] = None,
               target_quat: Optional[np.ndarray] = None) -> np.ndarray:
@@ -77,20 +70,15 @@ def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
     IK over `joints`; the rest keep their positions, or the values in `fixed`
     (arm or wrist joint name -> qpos: a turned wrist moves the palm). With
     `target_quat` the palm's orientation is aimed too. Clipped to the joint ranges
-    (dm_control's IK ignores them).
+    (the IK ignores them; plans aim beyond the arm's reach on purpose).
     """
     inplace = bool(fixed)  # the IK may then work on this copy instead of its own
     if fixed:
         physics = _posed_copy(physics, hand, fixed)
-    absl_logger = logging.getLogger("absl")
-    absl_logger.addFilter(_unreachable_warning)
-    try:
-        result = inverse_kinematics.qpos_from_site_pose(
-            physics, hand.palm_site.full_identifier, target_pos=target,
-            target_quat=target_quat, joint_names=[f"{hand.mjcf_model.model}/{j}" for j in joints],
-            tol=1e-4, max_steps=200, inplace=inplace)
-    finally:
-        absl_logger.removeFilter(_unreachable_warning)
+    result = ik.qpos_from_site_pose(
+        physics, hand.palm_site.full_identifier, target_pos=target,
+        target_quat=target_quat, joint_names=[f"{hand.mjcf_model.model}/{j}" for j in joints],
+        tol=1e-4, max_steps=200, inplace=inplace)
     arm = physics.bind(hand.arm_joints)
     return np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
 
@@ -109,7 +97,7 @@ def reach_error(physics, hand, q, target,
     """How far (m) `S_grasp` lands from `target` with the arm at `q` and the `wrist`
     joints (name -> qpos; default: as they are); physics untouched."""
     physics = _posed_copy(physics, hand, {**dict(zip(adroit.ARM_JOINTS, q)), **(wrist or {})})
-    return float(np.linalg.norm(physics.bind(hand.palm_site).xpos - target))
+    return portable.norm(physics.bind(hand.palm_site).xpos - target)
 
 
 def place_grasp_point(physics, hand, target) -> np.ndarray:

@@ -17,6 +17,7 @@ from typing import Callable, Dict, List, Tuple
 import numpy as np
 import trimesh
 
+from synergy_suite import portable
 from synergy_suite.tasks import props
 
 
@@ -53,7 +54,8 @@ def _frustum_x(x0, x1, r0, r1, sides=16, rz0=None, rz1=None):
 def _frustum_z(z0, z1, r0, r1, sides=16):
     """Convex prism/frustum standing along z."""
     part = _frustum_x(z0, z1, r0, r1, sides)
-    return part.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [0, 1, 0]))
+    return props.transformed(part, trimesh.transformations.rotation_matrix(-np.pi / 2,
+                                                                        [0, 1, 0]))
 
 
 def _box(extents, center):
@@ -81,9 +83,9 @@ def _banana():
     for t, k in zip(theta, taper):
         ring = _ring(0.019 * k, 0.016 * k, 0.0, 12, flat_bottom=-0.011)
         # Bend the tube around the z axis: ring plane contains the radius.
-        rotation = trimesh.transformations.rotation_matrix(t, [0, 0, 1])[:3, :3]
-        center = bend_radius * np.array([np.sin(t), -np.cos(t), 0.0])
-        rings.append(ring @ rotation.T + center)
+        placement = trimesh.transformations.rotation_matrix(t, [0, 0, 1])
+        placement[:3, 3] = bend_radius * np.array([np.sin(t), -np.cos(t), 0.0])
+        rings.append(portable.transform_points(ring, placement))
     segments = [_hull(a, b) for a, b in zip(rings[:-1], rings[1:])]
     yellow = (0.95, 0.85, 0.2, 1)
     return segments, [(m, yellow) for m in segments]
@@ -98,9 +100,9 @@ def _flashlight():
 
 def _camera():
     body = _box((0.11, 0.045, 0.065), (0.0, 0.0, 0.0325))
-    lens = _frustum_x(0.0, 0.03, 0.024, 0.022, 16).apply_transform(
-        trimesh.transformations.rotation_matrix(-np.pi / 2, [0, 0, 1])
-    ).apply_translation((0.012, -0.0225, 0.0325))
+    lens = props.transformed(_frustum_x(0.0, 0.03, 0.024, 0.022, 16),
+                             trimesh.transformations.rotation_matrix(-np.pi / 2, [0, 0, 1])
+                             ).apply_translation((0.012, -0.0225, 0.0325))
     grip = _box((0.02, 0.016, 0.06), (-0.042, -0.028, 0.0325))
     black, grey = (0.1, 0.1, 0.1, 1), (0.3, 0.3, 0.32, 1)
     return [body, lens, grip], [(body, black), (lens, grey), (grip, grey)]
@@ -170,8 +172,7 @@ def make(name: str) -> props.MeshProp:
     spec = SPECS[name]
     collision, visual = _BUILDERS[name]()
     scaling = np.diag([spec.scale] * 3 + [1.0])
-    collision = [m.copy().apply_transform(scaling) for m in collision]
-    visual = [props.VisualPart(m.copy().apply_transform(scaling), rgba)
-              for m, rgba in visual]
+    collision = [props.transformed(m, scaling) for m in collision]
+    visual = [props.VisualPart(props.transformed(m, scaling), rgba) for m, rgba in visual]
     return props.MeshProp(name=name, collision_parts=collision, visual_parts=visual,
                           mass=spec.mass_kg, source=f"synergy_suite object {name!r}")

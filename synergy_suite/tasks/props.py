@@ -9,6 +9,7 @@ on disk by the file's content hash, so only the first load pays for it.
 
 import dataclasses
 import hashlib
+import math
 import os
 import pathlib
 from typing import Optional, Sequence, Tuple
@@ -18,7 +19,7 @@ import trimesh
 from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 
-from synergy_suite import fileio
+from synergy_suite import fileio, portable
 
 CACHE_FORMAT_VERSION = 1
 # Objects the ADROIT hand could plausibly pick up: anything outside this range
@@ -58,12 +59,25 @@ def default_cache_dir() -> pathlib.Path:
     return pathlib.Path(base) / "convex_parts"
 
 
+def transformed(mesh: trimesh.Trimesh, matrix) -> trimesh.Trimesh:
+    """A copy of `mesh` moved by the 4x4 `matrix` (a rotation, scaling or translation),
+    the same to the bit on every CPU (synergy_suite.portable)."""
+    moved = mesh.copy()
+    moved.vertices = portable.transform_points(mesh.vertices, matrix)
+    return moved
+
+
+def _volume(mesh: trimesh.Trimesh) -> float:
+    return portable.solid_properties(mesh.vertices, mesh.faces)[0]
+
+
 def _mass_properties(parts: Sequence[trimesh.Trimesh]):
-    """Total volume and volume-weighted centroid of convex parts."""
-    volumes = np.array([p.volume for p in parts])
-    centers = np.array([p.center_mass for p in parts])
-    total = float(volumes.sum())
-    return total, (volumes[:, None] * centers).sum(axis=0) / total
+    """Total volume and volume-weighted centroid of convex parts (portable sums: the
+    same bits on every CPU)."""
+    properties = [portable.solid_properties(p.vertices, p.faces) for p in parts]
+    total = math.fsum(v for v, _ in properties)
+    return total, np.array([math.fsum(v * c[k] for v, c in properties)
+                            for k in range(3)]) / total
 
 
 def _validate_parts(parts, source):
@@ -141,13 +155,11 @@ class MeshProp(composer.Entity):
         mass = _positive_number(mass, "mass", "kg", source)
         _validate_parts(collision_parts, source)
         volume, com = _mass_properties(collision_parts)
-        shift = resting_rotation(collision_parts, com) @ (
-            trimesh.transformations.translation_matrix(-com))
-        self._collision_parts = tuple(p.copy().apply_transform(shift)
-                                      for p in collision_parts)
-        self._visual_parts = tuple(
-            VisualPart(v.mesh.copy().apply_transform(shift), tuple(v.rgba))
-            for v in visual_parts)
+        shift = portable.compose(resting_rotation(collision_parts, com),
+                                 trimesh.transformations.translation_matrix(-com))
+        self._collision_parts = tuple(transformed(p, shift) for p in collision_parts)
+        self._visual_parts = tuple(VisualPart(transformed(v.mesh, shift), tuple(v.rgba))
+                                   for v in visual_parts)
         self._mass = float(mass)
         self._source = source
         self._decomposition_source = decomposition_source
@@ -164,7 +176,7 @@ class MeshProp(composer.Entity):
                 vertex=part.vertices.ravel(), face=part.faces.ravel())
             self._collision_geoms.append(self._mjcf_root.worldbody.add(
                 "geom", name=f"collision_{i}", type="mesh", mesh=f"collision_{i}",
-                mass=self._mass * part.volume / volume, condim=4,
+                mass=self._mass * _volume(part) / volume, condim=4,
                 friction=_PROP_FRICTION, group=3, rgba=(0.5, 0.5, 0.9, 0.3)))
         for i, part in enumerate(self._visual_parts):
             # Visual meshes need not be closed: "shell" inertia never fails, and
@@ -182,6 +194,23 @@ class MeshProp(composer.Entity):
     @property
     def mjcf_model(self):
         return self._mjcf_root
+
+    def set_pose(self, physics, position=None, quaternion=None):
+        """composer.Entity.set_pose, with the quaternion normalized by a sum in one fixed
+        order: np.linalg.norm is a BLAS dot, whose last bit varies with the CPU's
+        kernel, and a start pose one bit off makes a seeded episode another one."""
+        if quaternion is not None:
+            quaternion = np.asarray(quaternion, np.float64)
+            quaternion = quaternion / math.sqrt(sum(float(q) * float(q) for q in quaternion))
+            joint = mjcf.get_frame_freejoint(self._mjcf_root)
+            if joint is not None:  # as the base class does, without its normalization
+                physics.bind(joint).qpos[3:] = quaternion
+            else:
+                frame = mjcf.get_attachment_frame(self._mjcf_root)
+                if frame is None:
+                    raise RuntimeError(f"{self._mjcf_root.model}: not attached")
+                physics.bind(frame).quat = quaternion
+        super().set_pose(physics, position, None)
 
     @property
     def collision_geoms(self):
@@ -246,12 +275,12 @@ class MeshProp(composer.Entity):
         parts, how = convex_parts(mesh, content, str(path), cache_dir,
                                   coacd_threshold, max_parts)
         scaling = np.diag([scale, scale, scale, 1.0])
-        parts = [p.copy().apply_transform(scaling) for p in parts]
+        parts = [transformed(p, scaling) for p in parts]
         _validate_parts(parts, str(path))
         if mass is None:
             mass = (DEFAULT_DENSITY if density is None else density) * solid_volume(
                 mesh, parts, scale)
-        visual = VisualPart(mesh.copy().apply_transform(scaling), tuple(rgba))
+        visual = VisualPart(transformed(mesh, scaling), tuple(rgba))
         return cls(name=name or _model_name(path.stem), collision_parts=parts,
                    visual_parts=[visual], mass=mass, source=str(path),
                    decomposition_source=how)
@@ -273,8 +302,8 @@ def solid_volume(mesh: trimesh.Trimesh, parts, scale: float) -> float:
     """The volume (m^3) of the solid: the mesh's own if it is watertight, else
     its convex parts' (which enclose a concave mesh's hollows too)."""
     if mesh.is_watertight and mesh.volume > 0:
-        return float(mesh.volume) * scale ** 3
-    return float(sum(p.volume for p in parts))
+        return _volume(mesh) * scale ** 3
+    return math.fsum(_volume(p) for p in parts)
 
 
 def _model_name(stem):

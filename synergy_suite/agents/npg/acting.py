@@ -9,6 +9,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import dm_env
 import numpy as np
 
+from synergy_suite import portable
 from synergy_suite.agents import core
 from synergy_suite.tasks.seeding import episode_seeds, seed_environment  # noqa: F401
 
@@ -30,8 +31,8 @@ class NumpyPolicy:
     """The GaussianPolicy forward pass in NumPy, from a networks.policy_snapshot."""
 
     def __init__(self, snapshot: Dict[str, Any]):
-        self._weights = [(np.asarray(w, np.float64), np.asarray(b, np.float64))
-                         for w, b in snapshot["weights"]]
+        # CPU-independent sums (synergy_suite.portable): episodes replay on any machine.
+        self._layers = [portable.Dense(w, b) for w, b in snapshot["weights"]]
         self._std = np.exp(np.asarray(snapshot["log_std"], np.float64))
         self._mean = np.asarray(snapshot["obs_mean"], np.float64)
         self._inv_std = 1.0 / np.asarray(snapshot["obs_std"], np.float64)
@@ -39,10 +40,9 @@ class NumpyPolicy:
 
     def mean(self, observation: np.ndarray) -> np.ndarray:
         x = np.clip((observation - self._mean) * self._inv_std, -self._clip, self._clip)
-        for w, b in self._weights[:-1]:
-            x = np.tanh(x @ w + b)
-        w, b = self._weights[-1]
-        return x @ w + b
+        for dense in self._layers[:-1]:
+            x = np.tanh(dense(x))
+        return self._layers[-1](x)
 
     def sample(self, observation: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return self.mean(observation) + self._std * rng.standard_normal(self._std.shape)
