@@ -42,8 +42,10 @@ def measure(space: str, steps: int, repeats: int):
 
 def main(argv):
     del argv
+    from synergy_suite import versions
     lines = [f"Action decoding vs environment step on {_TASK.value} "
-             f"({_STEPS.value} random actions, best of {_REPEATS.value}):", "",
+             f"({_STEPS.value} random actions, best of {_REPEATS.value}); "
+             f"{versions.describe()}:", "",
              "| action space | decode (us) | env step (us) | decode / step |",
              "|---|---|---|---|"]
     for space in action_spaces.ACTION_SPACES:
