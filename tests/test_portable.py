@@ -69,10 +69,10 @@ print("episode", check["successes"], repr(check["returns"]))
 """
 
 
-def _episode_under(kernel):
+def _episode_under(kernel, numpy_disabled=""):
+    env = dict(os.environ, OPENBLAS_CORETYPE=kernel, NPY_DISABLE_CPU_FEATURES=numpy_disabled)
     result = subprocess.run([sys.executable, "-c", _EPISODE], cwd=ROOT, capture_output=True,
-                            text=True, timeout=600,
-                            env=dict(os.environ, OPENBLAS_CORETYPE=kernel))
+                            text=True, timeout=600, env=env)
     assert result.returncode == 0, result.stderr
     lines = dict(l.split(" ", 1) for l in result.stdout.splitlines() if " " in l)
     return lines["blas"], lines["model"], lines["episode"]
@@ -91,10 +91,13 @@ def _has_avx2() -> bool:
 def test_a_shipped_policy_replays_to_the_bit_under_two_blas_kernels():
     """Haswell's and Nehalem's OpenBLAS kernels sum a product in different orders (the
     first line shows it); neither a prop's geometry and mass (the flashlight's two
-    parts) nor an episode (placement, IK, policy, R(z), physics) sees the difference."""
+    parts) nor an episode (placement, IK, policy, R(z), physics) sees the difference,
+    nor NumPy's own loops limited to AVX2 where the CPU has AVX-512 (as on an AVX2
+    machine; NumPy's SSE-only baseline, for CPUs before AVX2, gives other bits)."""
     if "relocate_apple_synergy" not in shipped.available():
         pytest.skip("the apple's synergy policy does not ship")
-    haswell, nehalem = _episode_under("Haswell"), _episode_under("Nehalem")
+    haswell = _episode_under("Haswell")
+    nehalem = _episode_under("Nehalem", numpy_disabled="X86_V4 AVX512_ICL AVX512_SPR")
     if haswell[0] == nehalem[0]:
         pytest.skip("NumPy's BLAS here gives the same bits under both kernels (not "
                     "OpenBLAS, or a build without DYNAMIC_ARCH): nothing to compare")
