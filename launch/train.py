@@ -131,10 +131,6 @@ def config_from_flags() -> config_lib.TrainConfig:
                  policy_hidden=config_lib.layer_widths(_POLICY_HIDDEN.value)))
 
 
-def _stop_on_sigterm(signum, frame):
-    raise KeyboardInterrupt  # SIGTERM stops the run as Ctrl-C does
-
-
 def _object_build(config: config_lib.TrainConfig):
     """(cache folder, settings) of the on-demand build, or None where the run has its
     bundle already."""
@@ -183,7 +179,8 @@ def _build_object(config, object_build):
 
 def main(argv):
     del argv
-    signal.signal(signal.SIGTERM, _stop_on_sigterm)
+    for signum in (signal.SIGINT, signal.SIGTERM):  # both stop the run, never dropped
+        signal.signal(signum, cli.stop_as_ctrl_c)
     try:
         config = config_from_flags()
         object_build = _object_build(config)

@@ -6,8 +6,11 @@ A bad flag value or a usage error prints one line, `PROGRAM: error: PROBLEM (see
 itself prints `PROGRAM: interrupted` and exits with status 130.
 """
 
+import gc
 import os
+import signal
 import sys
+import threading
 
 from absl import app, flags
 
@@ -41,6 +44,29 @@ def run(main):
             sys.exit(130)
 
     app.run(guarded, flags_parser=_parse_flags)
+
+
+def _exception_would_be_dropped(frame) -> bool:
+    """Whether `frame` runs inside a garbage-collection callback (JAX registers one) or
+    a __del__: Python reports an exception raised there as "ignored" and goes on."""
+    callbacks = {getattr(c, "__code__", None) for c in gc.callbacks}
+    while frame is not None:
+        if frame.f_code in callbacks or frame.f_code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
+
+
+def stop_as_ctrl_c(signum, frame):
+    """A signal handler: raises KeyboardInterrupt, so SIGTERM stops a run as Ctrl-C
+    does. Where the exception would be dropped (see above), the signal is sent again
+    a moment later instead, so it is never lost."""
+    if _exception_would_be_dropped(frame):
+        retry = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+        retry.daemon = True
+        retry.start()
+        return
+    raise KeyboardInterrupt
 
 
 def define_mesh_flags():

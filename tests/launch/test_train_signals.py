@@ -70,3 +70,33 @@ def test_a_signal_stops_training_cleanly_and_the_command_resumes(tmp_path, signu
     assert resumed.returncode == 0, resumed.stderr
     assert f"resumed {workdir} at iteration {done}" in resumed.stderr
     assert f"iteration {done + 1}," in resumed.stdout
+
+
+def test_a_stop_signal_inside_a_gc_callback_is_sent_again_not_dropped():
+    """Python drops an exception raised in a garbage-collection callback (JAX has one):
+    there the handler sends the signal again instead of raising into it."""
+    import gc
+
+    from synergy_suite import cli
+    received, outcomes = [], []
+
+    def callback(phase, info):
+        if phase == "start" and not outcomes:
+            try:
+                cli.stop_as_ctrl_c(signal.SIGUSR1, sys._getframe())
+                outcomes.append("returned")
+            except KeyboardInterrupt:
+                outcomes.append("raised")
+    previous = signal.signal(signal.SIGUSR1, lambda signum, frame: received.append(signum))
+    gc.callbacks.append(callback)
+    try:
+        gc.collect()
+        deadline = time.time() + 5
+        while not received and time.time() < deadline:
+            time.sleep(0.01)
+    finally:
+        gc.callbacks.remove(callback)
+        signal.signal(signal.SIGUSR1, previous)
+    assert outcomes == ["returned"] and received == [signal.SIGUSR1]
+    with pytest.raises(KeyboardInterrupt):  # anywhere else it stops at once
+        cli.stop_as_ctrl_c(signal.SIGTERM, sys._getframe())
