@@ -76,6 +76,10 @@ _FINAL_TIME_LIMIT = flags.DEFINE_integer(
 _FINAL_RETRIES = flags.DEFINE_integer(
     "final_retries", None, "Re-grasps the residual's plan may make at the final evaluation.")
 _FINAL_EPISODES = flags.DEFINE_integer("final_episodes", None, "Final evaluation episodes.")
+_SELECT_EPISODES = flags.DEFINE_integer(
+    "select_episodes", None, "A residual run's episodes (its own, at the final horizon) on "
+    "which its plan alone replaces the policy where it does better (0: no choice).",
+    lower_bound=0)
 _STEP_SIZE = flags.DEFINE_float("step_size", None, "NPG normalized step size (delta).")
 _INIT_LOG_STD = flags.DEFINE_float("init_log_std", None, "Initial policy log-std.")
 _MIN_LOG_STD = flags.DEFINE_float("min_log_std", None, "Floor of the policy log-std; at "
@@ -119,6 +123,7 @@ def config_from_flags() -> config_lib.TrainConfig:
         episodes_per_iteration=_EPISODES.value, time_limit=_TIME_LIMIT.value,
         eval_every=_EVAL_EVERY.value, final_time_limit=_FINAL_TIME_LIMIT.value,
         final_retries=_FINAL_RETRIES.value, final_episodes=_FINAL_EPISODES.value,
+        select_episodes=_SELECT_EPISODES.value,
         demo_episodes=_DEMOS.value,
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
         contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value,
@@ -209,7 +214,7 @@ def main(argv):
             executor.close()
             raise app.UsageError(str(e)) from e
         history = loop.run()  # stage 2: NPG
-        final = loop.final_evaluation()  # stage 3
+        final = loop.final_evaluation()  # stage 3: (a residual run) policy or plan; stage 4
     except KeyboardInterrupt:
         if executor is not None:
             executor.close(terminate=True)
@@ -220,6 +225,9 @@ def main(argv):
     print(f"{config.task}: iteration {last['iteration']}, {int(last['env_steps']):,} NPG "
           f"env steps, evaluation success {100 * last['eval_success_rate']:.1f} % at "
           f"{config.time_limit} steps")
+    if final is not None and final.get("kept"):
+        print(f"kept the {final['kept']} (policy against plan alone, "
+              f"{config.select_episodes} episodes of its own, selection.json)")
     if final is not None:
         print(f"final evaluation: {100 * final['success_rate']:.1f} % success, return "
               f"{final['mean_return']:.1f}, {final['episodes']} episodes of "

@@ -136,7 +136,7 @@ def run_one(config: ExperimentConfig, object_name, action_space, seed,
     result = dict(object=label(object_name), action_space=action_space, seed=seed,
                   iterations=loop.iteration, success_rate=scored["success_rate"],
                   eval_return=scored["mean_return"], scored_time_limit=scored["time_limit"],
-                  plan_success_rate=scored.get("plan_success_rate"),
+                  plan_success_rate=scored.get("plan_success_rate"), kept=scored.get("kept"),
                   training_horizon_success_rate=last["eval_success_rate"],
                   env_steps=int(last["env_steps"]), wall_seconds_last_session=time.time() - start,
                   sampling_seconds=float(sum(r["time_sampling"] for r in history)))

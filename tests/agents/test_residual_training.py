@@ -86,6 +86,79 @@ def test_the_policy_starts_at_zero_so_the_run_starts_as_its_teacher(tmp_path):
     assert len(loop.history) == 2
 
 
+def test_a_negative_choice_budget_is_refused():
+    with pytest.raises(ValueError, match="select_episodes must be >= 0"):
+        _config(select_episodes=-1, final_time_limit=30)
+
+
+@pytest.mark.parametrize("policy_rate, plan_rate, kept", [(0.5, 1.0, "plan"),
+                                                          (0.5, 0.5, "policy")])
+def test_the_plan_replaces_the_policy_only_where_it_relocates_more_often(
+        tmp_path, policy_rate, plan_rate, kept):
+    """The choice's scores are stubbed (an episode here relocates nothing); what it
+    keeps reaches the checkpoint, selection.json, final.json, and a resumed run."""
+    _workdir_with_plan(str(tmp_path))
+    config = _config(iterations=1, final_time_limit=30, final_episodes=2, final_retries=0,
+                     select_episodes=2)
+    factory = builder.make_env_factory(config, str(tmp_path))
+    choices = []
+
+    def loop_with_stubbed_choice():
+        loop = training.TrainingLoop(config, str(tmp_path), factory,
+                                     executors.LocalExecutor(factory), progress=False)
+        real = loop._score_at_final_horizon
+
+        def score(snapshots, seeds, stage):
+            if stage != "choice":
+                return real(snapshots, seeds, stage)
+            choices.append(([name for name, _ in snapshots], seeds))
+            rates = dict(policy=policy_rate, plan=plan_rate)
+            return {name: dict(successes=[], success_rate=rates[name], mean_return=0.0,
+                               env_steps=60) for name, _ in snapshots}
+        loop._score_at_final_horizon = score
+        return loop
+
+    loop = loop_with_stubbed_choice()
+    loop.run()
+    trained = loop.learner.get_variables(["policy"])[0]
+    final = loop.final_evaluation()
+    loop.close()
+    seeds = training.select_seeds(config)
+    assert choices == [(["policy", "plan"], seeds)]
+    # Tuning episodes of their own: neither the final evaluation's nor training's.
+    evaluation_seeds = acting.episode_seeds(config.seed + training._EVAL_SALT, 1, 2)
+    assert not set(seeds) & (set(training.final_seeds(config)) | set(evaluation_seeds))
+    with open(tmp_path / training.SELECTION_NAME) as f:
+        selection = json.load(f)
+    assert selection["kept"] == kept and selection["iteration"] == 1
+    assert (selection["policy_success_rate"], selection["plan_success_rate"]) == (
+        policy_rate, plan_rate)
+    state = training.load_checkpoint(str(tmp_path / training.CHECKPOINT_NAME))
+    assert state["selection"] == selection
+    last_layer = state["policy"]["weights"][-1]
+    if kept == "plan":
+        assert all(np.all(w == 0) for w in last_layer)
+        np.testing.assert_array_equal(state["policy"]["weights"][0][0],
+                                      trained["weights"][0][0])  # only the output zeroed
+        assert final["plan_successes"] == final["successes"]
+        assert final["plan_mean_return"] == final["mean_return"]
+    else:
+        np.testing.assert_array_equal(last_layer[0], trained["weights"][-1][0])
+        assert np.abs(last_layer[0]).max() > 0
+    assert final["kept"] == kept
+    # The policy kept is the policy scored: eval.py would read the same checkpoint.
+    direct = executors.LocalExecutor(training.final_env_factory(factory, config)).collect(
+        state["policy"], training.final_seeds(config), deterministic=True)
+    assert final["successes"] == [bool(e.success) for e in direct]
+    assert final["mean_return"] == pytest.approx(
+        np.mean([e.episode_return for e in direct]), abs=1e-12)
+    # Resumed: neither the choice nor the final evaluation is repeated.
+    again = loop_with_stubbed_choice()
+    assert again.final_evaluation() == final
+    again.close()
+    assert len(choices) == 1
+
+
 @pytest.mark.heavy
 def test_an_interrupted_residual_run_resumes_to_the_same_numbers(tmp_path):
     def run(workdir, stop_after=None):

@@ -20,7 +20,7 @@ def _finished_run(workdir):
     config = recipe_config("residual", task="relocate_apple", action_space="joints",
                            iterations=1, episodes_per_iteration=2, time_limit=10,
                            eval_every=1, eval_episodes=1, final_time_limit=15,
-                           final_episodes=4, executor="local")
+                           final_episodes=4, select_episodes=2, executor="local")
     plain = builder.make_env_factory(recipe_config("scratch", task="relocate_apple",
                                                    action_space="joints"))
     os.makedirs(workdir)
@@ -43,7 +43,8 @@ def test_an_exported_run_is_scored_by_eval_as_it_was(tmp_path):
     folder = shipped.export(workdir, root=tmp_path / "shipped")
     assert shipped.available(tmp_path / "shipped") == ["relocate_apple_joints"]
     assert sorted(os.listdir(folder)) == ["check.json", "checkpoint.pkl", "final.json",
-                                          "source.json", "start.json", "teacher.json"]
+                                          "selection.json", "source.json", "start.json",
+                                          "teacher.json"]
     with open(os.path.join(folder, "check.json")) as f:
         checked = json.load(f)
     assert checked["successes"] == final["successes"][:4]  # its final episodes, replayed

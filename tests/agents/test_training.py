@@ -197,21 +197,26 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
             "--episodes_per_iteration=4", "--time_limit=15", "--eval_every=2",
             "--eval_episodes=2", "--checkpoint_every=1", "--num_actors=2",
             "--final_time_limit=40", "--final_episodes=3", "--search_budget=0.1",
-            f"--workdir={workdir}"]
+            "--select_episodes=2", f"--workdir={workdir}"]
     first = subprocess.run(base + ["--iterations=2"], capture_output=True, text=True,
                            timeout=600, cwd=ROOT)
     assert first.returncode == 0, first.stderr
     assert "iteration 2, 120 NPG env steps" in first.stdout
     assert "teacher search: 40 steps" in first.stderr  # its horizon round: the final one's
     assert "final evaluation, the policy, at 40 steps" in first.stderr
+    with open(workdir / training.SELECTION_NAME) as f:
+        selection = json.load(f)  # the choice between the policy and its plan alone
+    assert (selection["episodes"], selection["time_limit"]) == (2, 40)
+    assert f"on 2 episodes: policy {100 * selection['policy_success_rate']:.0f} %" in first.stderr
+    assert f"kept the {selection['kept']} (policy against plan alone" in first.stdout
     with open(workdir / "teacher.json") as f:
         chosen = json.load(f)
     assert chosen["env_steps"] > 0  # the teacher search ran, on a tenth of its budget
     assert (chosen["search"]["finalists"], chosen["search"]["horizon_episodes"]) == (1, 2)
     with open(workdir / training.FINAL_NAME) as f:
         final = json.load(f)
-    assert (final["iteration"], final["episodes"], final["time_limit"], final["retries"]) == (
-        2, 3, 40, 6)
+    assert (final["iteration"], final["episodes"], final["time_limit"], final["retries"],
+            final["kept"]) == (2, 3, 40, 6, selection["kept"])
     assert f"final evaluation: {100 * final['success_rate']:.1f} % success" in first.stdout
     evaluated = subprocess.run(
         [sys.executable, os.path.join(ROOT, "launch", "eval.py"), f"--checkpoint={workdir}",

@@ -113,6 +113,12 @@ class TrainConfig:
     final_time_limit: int = 0
     final_retries: int = 0
     final_episodes: int = 100
+    # A residual run's choice before its final evaluation (0: none; a run with no
+    # residual or no final evaluation makes none): the trained policy
+    # and its plan alone (the zero residual) on this many episodes of their own at the
+    # final horizon; the plan replaces the policy where it relocates more often. Why:
+    # NPG's updates at time_limit can lower a teacher that re-grasps at the final horizon.
+    select_episodes: int = 0
     # A start-state curriculum (agents/npg/curriculum.py) with this many stages (0:
     # none): episodes start from snapshots of the teacher's successful episodes
     # (curriculum_episodes of them, a snapshot every curriculum_every steps), late ones
@@ -150,6 +156,8 @@ class TrainConfig:
             raise ValueError("final_time_limit and final_retries must be >= 0 and "
                              f"final_episodes >= 1, got {self.final_time_limit}, "
                              f"{self.final_retries}, {self.final_episodes}")
+        if self.select_episodes < 0:
+            raise ValueError(f"select_episodes must be >= 0, got {self.select_episodes}")
         if self.curriculum_stages:
             if self.curriculum_stages < 2:
                 raise ValueError(f"curriculum_stages must be 0 (none) or at least 2, got "
@@ -170,7 +178,7 @@ class TrainConfig:
         mine, theirs = dataclasses.asdict(self), dataclasses.asdict(other)
         ignored = {"iterations", "num_actors", "executor", "ray_address", "eval_every",
                    "eval_episodes", "checkpoint_every", "final_time_limit", "final_retries",
-                   "final_episodes"}
+                   "final_episodes", "select_episodes"}
         return {k: (mine[k], theirs[k]) for k in mine
                 if k not in ignored and mine[k] != theirs[k]}
 
@@ -181,11 +189,13 @@ class TrainConfig:
 RECIPES = {
     # The default: a residual policy (it starts as its teacher and NPG corrects it) on
     # the plan the teacher search chooses by trial, in elliptic friction cones,
-    # trained at DAPG's 200 steps and scored at the paper's 1000 with 6 re-grasps.
+    # trained at DAPG's 200 steps and scored at the paper's 1000 with 6 re-grasps;
+    # the plan alone replaces the policy where it does better on 50 episodes of its own.
     "residual": dict(teacher="search", residual=True, observe_time=True,
                      contact_cone="elliptic", iterations=50, episodes_per_iteration=40,
                      time_limit=200, eval_every=25, final_time_limit=1000,
-                     final_retries=6, npg=dict(init_log_std=-3.5, min_log_std=-4.0)),
+                     final_retries=6, select_episodes=50,
+                     npg=dict(init_log_std=-3.5, min_log_std=-4.0)),
     # The paper's method, NPG from scratch, sized for about an hour on 2 cores.
     "scratch": dict(iterations=1000, episodes_per_iteration=80, time_limit=200),
     # The same at the paper's budget (section 2.4.2): 5000 x 200 episodes x 1000 steps.

@@ -351,6 +351,14 @@ class NPGLearner(core.Learner):
             step_rejected=float(not finite), demo_weight=float(demo_weight))
         return out
 
+    def zero_mean_output(self):
+        """Sets the policy's last layer to zero, so its mean action is 0 everywhere: a
+        residual policy becomes its plan alone. The log-std and the rest stay."""
+        def zero(path, leaf):
+            return jnp.zeros_like(leaf) if any(
+                getattr(key, "key", None) == "mean" for key in path) else leaf
+        self._policy_params = jax.tree_util.tree_map_with_path(zero, self._policy_params)
+
     def get_variables(self, names):
         variables = {"policy": networks.policy_snapshot(
             self._policy_params, self._normalizer.mean, self._normalizer.std,

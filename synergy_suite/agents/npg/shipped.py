@@ -18,7 +18,7 @@ from synergy_suite.fileio import atomic_write
 # The package's own; $SYNERGY_SUITE_POLICIES points --pretrained at another folder.
 DIR = pathlib.Path(os.environ.get("SYNERGY_SUITE_POLICIES")
                    or pathlib.Path(__file__).parent / "pretrained")
-_KEPT = ("teacher.json", training.FINAL_NAME, training.START_NAME)
+_KEPT = ("teacher.json", training.FINAL_NAME, training.START_NAME, training.SELECTION_NAME)
 
 
 def name_of(task: str, action_space: str) -> str:

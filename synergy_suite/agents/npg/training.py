@@ -29,8 +29,10 @@ CHECKPOINT_VERSION = 1
 CHECKPOINT_NAME = "checkpoint.pkl"
 START_NAME = "start.json"  # a residual run's policy before NPG (its teacher), scored
 FINAL_NAME = "final.json"  # the final evaluation (TrainConfig.final_time_limit)
+SELECTION_NAME = "selection.json"  # a residual run's policy against its plan alone
 _EVAL_SALT = 7_919  # separates evaluation seeds from training seeds
 _FINAL_SALT = 130_363  # the final evaluation's episodes: neither training's nor the teacher's
+_SELECT_SALT = 52_711  # the selection's episodes: tuning episodes, never the final's
 _FINAL_CHUNK = 10  # episodes between two updates of the final evaluation's progress bar
 
 
@@ -93,6 +95,11 @@ def final_seeds(config: TrainConfig, episodes: Optional[int] = None) -> List[int
                                 config.final_episodes if episodes is None else episodes)
 
 
+def select_seeds(config: TrainConfig) -> List[int]:
+    """The episode seeds on which a residual run chooses between its policy and its plan."""
+    return acting.episode_seeds(config.seed + _SELECT_SALT, 0, config.select_episodes)
+
+
 def zero_residual(snapshot):
     """The policy snapshot whose mean action is zero: a residual run's plan alone."""
     weights = [(np.asarray(w), np.asarray(b)) for w, b in snapshot["weights"]]
@@ -127,6 +134,7 @@ class TrainingLoop:
         self._history: List[Dict[str, float]] = []
         self._iteration = 0
         self._stage = 0  # of the start-state curriculum, where the config has one
+        self._selection: Optional[Dict[str, Any]] = None  # of the policy's last iteration
         self._checkpoint_path = os.path.join(workdir, CHECKPOINT_NAME)
         resumed = self._restore_if_present()
         self._trajectories = self._start_states(env) if config.curriculum_stages else None
@@ -238,6 +246,7 @@ class TrainingLoop:
             raise CheckpointError(f"{self._checkpoint_path}: {e}") from e
         self._iteration, self._history = int(state["iteration"]), list(state["history"])
         self._stage = int(state.get("curriculum_stage", 0))
+        self._selection = state.get("selection")
         self._write_csv()  # drop rows logged after the checkpoint: they are redone
         self._say(f"resumed {self._workdir} at iteration {self._iteration} of "
                   f"{self._config.iterations}")
@@ -255,7 +264,8 @@ class TrainingLoop:
             "config": dataclasses.asdict(self._config), "iteration": self._iteration,
             "learner": self._learner.save(), "history": self._history,
             "policy": self._learner.get_variables(["policy"])[0],
-            "shapes": (self._obs_dim, self._action_dim), "curriculum_stage": self._stage})
+            "shapes": (self._obs_dim, self._action_dim), "curriculum_stage": self._stage,
+            "selection": self._selection})
 
     def run(self, stop_after: Optional[int] = None) -> List[Dict[str, float]]:
         """Train to config.iterations (or stop early after `stop_after` iterations,
@@ -344,35 +354,51 @@ class TrainingLoop:
                 self._iteration)
         return row
 
-    def final_evaluation(self) -> Optional[Dict[str, float]]:
-        """The last stage: the final policy on `final_episodes` episodes at the final
-        horizon (None where the config asks for none). Kept in final.json, so a resumed
-        run does not repeat it; a larger `iterations` later scores the new policy."""
+    def select(self) -> Optional[Dict[str, Any]]:
+        """A residual run's choice before its final evaluation: the trained policy and
+        its plan alone on `select_episodes` tuning episodes at the final horizon. Where
+        the plan relocates more often, the policy's last layer is zeroed (it becomes the
+        plan) and checkpointed, so eval.py and shipping see what was kept. Kept in the
+        checkpoint with the iteration it judged: a resumed run does not repeat it."""
         config = self._config
-        if not config.final_time_limit:
+        if not (config.select_episodes and config.residual and config.final_time_limit):
             return None
-        path = os.path.join(self._workdir, FINAL_NAME)
-        if os.path.exists(path):
-            with open(path) as f:
-                saved = json.load(f)
-            if saved.get("iteration") == self._iteration:
-                return saved
-        factory = final_env_factory(self._env_factory, config)
-        seeds = final_seeds(config)
-        start = time.perf_counter()
+        if self._selection is not None and self._selection["iteration"] == self._iteration:
+            return self._selection
         policy = self._learner.get_variables(["policy"])[0]
-        result = dict(iteration=self._iteration, time_limit=config.final_time_limit,
-                      retries=config.final_retries)
-        # A residual's plan alone (the zero residual) on the same episodes: its share.
-        scored = [("", policy)] + ([("plan_", zero_residual(policy))] if config.residual
-                                   else [])
+        scores = self._score_at_final_horizon(
+            [("policy", policy), ("plan", zero_residual(policy))], select_seeds(config),
+            "choice")
+        kept = "plan" if scores["plan"]["success_rate"] > scores["policy"]["success_rate"] \
+            else "policy"
+        if kept == "plan":
+            self._learner.zero_mean_output()
+        self._selection = dict(
+            iteration=self._iteration, kept=kept, episodes=config.select_episodes,
+            time_limit=config.final_time_limit, retries=config.final_retries,
+            **{f"{name}_{key}": value for name, score in scores.items()
+               for key, value in score.items() if key != "successes"})
+        self.checkpoint()  # first: the kept policy and its record travel together
+        atomic_write(os.path.join(self._workdir, SELECTION_NAME),
+                     json.dumps(self._selection, indent=1).encode())
+        self._say(f"choice at {config.final_time_limit} steps on {config.select_episodes} "
+                  f"episodes: policy {100 * scores['policy']['success_rate']:.0f} %, plan "
+                  f"alone {100 * scores['plan']['success_rate']:.0f} %: keeps the {kept}")
+        return self._selection
+
+    def _score_at_final_horizon(self, snapshots, seeds, stage: str):
+        """{name: successes, success rate, mean return, env steps} of each (name,
+        snapshot) on `seeds`, deterministic, at the final horizon, with a progress bar."""
+        config = self._config
+        factory = final_env_factory(self._env_factory, config)
         executor = executors_lib.make(config.executor, factory, config.num_actors,
                                       config.ray_address)
+        scores = {}
         try:
-            for prefix, snapshot in scored:
+            for name, snapshot in snapshots:
                 episodes = []
-                label = "the plan alone" if prefix else "the policy"
-                with tqdm(total=len(seeds), desc=f"final evaluation, {label}, at "
+                label = "the plan alone" if name == "plan" else "the policy"
+                with tqdm(total=len(seeds), desc=f"{stage}, {label}, at "
                           f"{config.final_time_limit} steps", unit="episode",
                           disable=not self._progress, dynamic_ncols=True) as bar:
                     for i in range(0, len(seeds), _FINAL_CHUNK):
@@ -380,15 +406,48 @@ class TrainingLoop:
                         episodes += executor.collect(snapshot, chunk, deterministic=True)
                         bar.update(len(chunk))
                         bar.set_postfix(success=f"{100 * np.mean([e.success for e in episodes]):.0f}%")
-                result.update({
-                    f"{prefix}successes": [bool(e.success) for e in episodes],
-                    f"{prefix}success_rate": float(np.mean([e.success for e in episodes])),
-                    f"{prefix}mean_return": float(np.mean([e.episode_return for e in episodes])),
-                    f"{prefix}env_steps": int(sum(e.length for e in episodes))})
+                scores[name] = dict(
+                    successes=[bool(e.success) for e in episodes],
+                    success_rate=float(np.mean([e.success for e in episodes])),
+                    mean_return=float(np.mean([e.episode_return for e in episodes])),
+                    env_steps=int(sum(e.length for e in episodes)))
         except BaseException:  # interrupted: stop its actors at once
             executor.close(terminate=True)
             raise
         executor.close()
+        return scores
+
+    def final_evaluation(self) -> Optional[Dict[str, float]]:
+        """The last stage: the final policy on `final_episodes` episodes at the final
+        horizon (None where the config asks for none), after a residual run's `select`.
+        Kept in final.json, so a resumed run does not repeat it; a larger `iterations`
+        later scores the new policy."""
+        config = self._config
+        if not config.final_time_limit:
+            return None
+        selection = self.select()
+        kept = None if selection is None else selection["kept"]
+        path = os.path.join(self._workdir, FINAL_NAME)
+        if os.path.exists(path):
+            with open(path) as f:
+                saved = json.load(f)
+            if saved.get("iteration") == self._iteration and saved.get("kept") == kept:
+                return saved
+        seeds = final_seeds(config)
+        start = time.perf_counter()
+        policy = self._learner.get_variables(["policy"])[0]
+        result = dict(iteration=self._iteration, time_limit=config.final_time_limit,
+                      retries=config.final_retries, kept=kept)
+        # A residual's plan alone (the zero residual) on the same episodes: its share.
+        # Where the choice kept the plan, the policy is the plan: scored once.
+        scored = [("policy", policy)] + ([("plan", zero_residual(policy))]
+                                         if config.residual and kept != "plan" else [])
+        scores = self._score_at_final_horizon(scored, seeds, "final evaluation")
+        if config.residual and kept == "plan":
+            scores["plan"] = scores["policy"]
+        for name, score in scores.items():
+            prefix = "" if name == "policy" else "plan_"
+            result.update({f"{prefix}{key}": value for key, value in score.items()})
         from synergy_suite import versions
         result.update(episodes=len(seeds), wall_seconds=time.perf_counter() - start,
                       versions=versions.report())
