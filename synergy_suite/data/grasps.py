@@ -4,7 +4,9 @@ One attempt (deterministic for its seed):
 1. the object lies at a fixed spot with a random yaw (so the hand approaches it
    from a random direction in the table plane);
 2. IK over the arm joints puts DAPG's grasp point `S_grasp` at a random offset
-   from the object's centre; the wrist is jittered; the hand opens to a pre-shape;
+   from the object's centre, raised where the hand would lie in the object until
+   it is clear (a tall object, a bowl's rim); the wrist is jittered; the hand
+   opens to a pre-shape;
 3. the fingers close along a coupled, human-like motion (each finger's joints
    flex together with a random distal/proximal coupling; the thumb opposes),
    each finger stopping once its touch sensors report contact, plus a squeeze;
@@ -161,9 +163,10 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     start = prop.get_pose(physics)[0].copy()
     center = start + _quat_to_matrix(quat) @ kinematics.grasp_center(prop)
 
-    q = kinematics.place_grasp_point(
-        physics, hand, center + np.array([0.0, -params["set_back"], params["height"]]))
-    if _object_penetrated(physics, hand, prop):
+    q = _clear_placement(physics, hand, prop,
+                         center + np.array([0.0, -params["set_back"], params["height"]]),
+                         top=start[2] + _top_above_centre(prop, quat))
+    if q is None:
         return None
 
     ranges = hand.control_ranges(physics)
@@ -258,6 +261,31 @@ def _fingers_on(physics, finger_geoms, prop_geoms):
 
 def _quat_to_matrix(quat):
     return trimesh.transformations.quaternion_matrix(quat)[:3, :3]
+
+
+RAISE_STEP = 0.005  # m: a placement in the object is raised by this, again and again
+
+
+def _top_above_centre(prop, quat) -> float:
+    """How far the object's highest collision vertex lies above its body origin."""
+    rotation = _quat_to_matrix(quat)
+    return max(float(np.max((part.vertices @ rotation.T)[:, 2]))
+               for part in prop.collision_parts)
+
+
+def _clear_placement(physics, hand, prop, target, top: float):
+    """The arm joints that put the grasp point at `target` or, where the hand would
+    then lie in the object, as little higher as clears it (at most to the object's
+    top `top`); None where none does. Why: the hand's palm sits above its grasp point,
+    so on an object taller than that gap the palm would start inside it."""
+    target = np.array(target, np.float64)
+    while True:
+        q = kinematics.place_grasp_point(physics, hand, target)
+        if not _object_penetrated(physics, hand, prop):
+            return q
+        if target[2] >= top:
+            return None
+        target[2] = min(target[2] + RAISE_STEP, top)
 
 
 def _object_penetrated(physics, hand, prop, tolerance=0.01):

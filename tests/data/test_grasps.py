@@ -94,3 +94,32 @@ def test_contact_values_fade_within_centimetres():
     values = grasps.contact_values(np.array([-0.001, 0.0, 0.005, 0.01, 0.03]))
     assert values[0] == values[1] == 1.0
     assert 0.5 < values[2] < 0.8 and values[4] < 0.03
+
+
+def test_a_hand_placed_in_a_tall_object_is_raised_just_clear_of_it(tmp_path):
+    import trimesh
+    from synergy_suite.tasks import kinematics, mesh_object
+    path = tmp_path / "tower.stl"
+    trimesh.creation.box(extents=(0.05, 0.05, 0.16)).export(path)
+    env = tasks.load(mesh_object.MeshObject.describe(path), seed=0, time_limit=100)
+    env.reset()
+    physics, hand, prop = env.physics, env.task.hand, env.task.prop
+    quat = np.array([1.0, 0.0, 0.0, 0.0])
+    prop.set_pose(physics, position=np.array([0.0, 0.05, prop.rest_height + 0.001]),
+                  quaternion=quat)
+    physics.forward()
+    centre = prop.get_pose(physics)[0].copy()
+    top = centre[2] + grasps._top_above_centre(prop, quat)
+    assert top == pytest.approx(centre[2] + 0.08, abs=1e-6)
+    target = centre + np.array([0.0, -0.02, 0.0])
+    kinematics.place_grasp_point(physics, hand, target)
+    assert grasps._object_penetrated(physics, hand, prop)  # the palm starts in the tower
+    q = grasps._clear_placement(physics, hand, prop, target, top)
+    assert q is not None and not grasps._object_penetrated(physics, hand, prop)
+    raised = np.array(physics.bind(hand.palm_site).xpos)
+    assert raised[2] > target[2] + grasps.RAISE_STEP
+    np.testing.assert_allclose(raised[:2], target[:2], atol=0.005)  # straight up
+    kinematics.place_grasp_point(physics, hand, raised - [0.0, 0.0, grasps.RAISE_STEP])
+    assert grasps._object_penetrated(physics, hand, prop)  # one step lower is not clear
+    # Never above the object's top: where that does not clear, no placement.
+    assert grasps._clear_placement(physics, hand, prop, target, top=target[2]) is None
