@@ -203,12 +203,13 @@ def _read_json(path: str) -> Dict:
 
 def teacher_table(config: ExperimentConfig) -> str:
     """Markdown, one row per run: the plan its teacher search chose, what the search cost,
-    and how well the plan alone and the final policy did (from its workdir files)."""
+    how well the plan alone and the final policy did, and which of them a residual run's
+    choice kept (from its workdir files)."""
     def percent(value):
         return "—" if value is None else f"{100 * value:.0f}"
 
     lines = ["| object | action space | seed | teacher plan | grasp synergy | closing steps "
-             "| search steps | plan alone % | policy % |", "|---" * 9 + "|"]
+             "| search steps | plan alone % | policy % | kept |", "|---" * 10 + "|"]
     for name, space, seed in config.runs():
         run_dir = config.run_dir(name, space, seed)
         chosen = _read_json(os.path.join(run_dir, "teacher.json"))
@@ -222,7 +223,7 @@ def teacher_table(config: ExperimentConfig) -> str:
             "—" if closing is None else str(closing),
             f"{chosen['env_steps']:,}" if chosen else "0",
             percent(result.get("plan_success_rate")),
-            percent(result.get("success_rate"))]) + " |")
+            percent(result.get("success_rate")), result.get("kept") or "—"]) + " |")
     return "\n".join(lines) + "\n"
 
 

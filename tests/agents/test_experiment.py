@@ -114,7 +114,7 @@ def test_residual_runs_are_scored_at_the_final_horizon_beside_their_plan(tmp_pat
     row = experiment.teacher_table(config).splitlines()[2]
     assert row == (f"| apple | synergy | 0 | {candidate['geometry']} | (1, 1, 1, 1) | 20 "
                    f"| 1,234 | {100 * final['plan_success_rate']:.0f} "
-                   f"| {100 * final['success_rate']:.0f} |")
+                   f"| {100 * final['success_rate']:.0f} | {final['kept']} |")
     experiment.figure5(config, str(tmp_path / "figure5.png"))  # its curve starts at 0 steps
     assert (tmp_path / "figure5.png").stat().st_size > 10_000
     path = tmp_path / "frames_apple.png"  # the policy on its plan, its observations
