@@ -42,7 +42,7 @@ def test_finished_runs_are_not_repeated_and_the_table_is_written(tmp_path):
     teachers = experiment.teacher_table(config).splitlines()
     assert len(teachers) == 2 + len(config.runs())  # from scratch: no teacher
     assert teachers[2] == (f"| apple | synergy | 0 | — | — | — | 0 | — | "
-                           f"{100 * results[0]['success_rate']:.0f} |")
+                           f"{100 * results[0]['success_rate']:.0f} | — |")  # no choice
     experiment.figure5(config, str(tmp_path / "figure5.png"))
     assert (tmp_path / "figure5.png").stat().st_size > 10_000
 
