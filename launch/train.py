@@ -170,8 +170,7 @@ def _build_object(config, object_build):
         bundle = on_demand.synergy_bundle(config.mesh, cache, settings)
     except KeyboardInterrupt:
         folder = on_demand.object_folder(cache, config.mesh, settings)
-        print(_resume_hint("", folder), file=sys.stderr)
-        sys.exit(130)
+        cli.exit_interrupted(_resume_hint("", folder))
     except on_demand.build_errors() as e:
         raise app.UsageError(f"building {config.mesh.label}'s synergy space: {e}") from e
     config = dataclasses.replace(config, synergy_dir=str(bundle))
@@ -218,8 +217,7 @@ def main(argv):
     except KeyboardInterrupt:
         if executor is not None:
             executor.close(terminate=True)
-        print(_resume_hint(workdir), file=sys.stderr)
-        sys.exit(130)
+        cli.exit_interrupted(_resume_hint(workdir))
     loop.close()
     last = history[-1]
     print(f"{config.task}: iteration {last['iteration']}, {int(last['env_steps']):,} NPG "

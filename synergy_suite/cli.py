@@ -40,10 +40,28 @@ def run(main):
         except app.UsageError as e:
             _fail(e)
         except KeyboardInterrupt:
-            print(f"{_program()}: interrupted", file=sys.stderr)
-            sys.exit(130)
+            exit_interrupted(f"{_program()}: interrupted")
 
     app.run(guarded, flags_parser=_parse_flags)
+
+
+EXIT_GRACE_S = 10.0
+
+
+def exit_interrupted(message: str, grace_s: float = EXIT_GRACE_S):
+    """Prints `message` (the last line a stopped run shows) and exits with status 130.
+
+    The exit runs every normal clean-up, but an exit handler that waits on a thread of
+    an interrupted worker pool can block for ever (concurrent.futures joins its
+    manager thread at exit): a daemon watchdog ends the process after `grace_s`
+    seconds, so a stopped run always returns to the shell."""
+    print(message, file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    watchdog = threading.Timer(grace_s, os._exit, (130,))
+    watchdog.daemon = True
+    watchdog.start()
+    sys.exit(130)
 
 
 def _exception_would_be_dropped(frame) -> bool:

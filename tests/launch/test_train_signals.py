@@ -100,3 +100,63 @@ def test_a_stop_signal_inside_a_gc_callback_is_sent_again_not_dropped():
     assert outcomes == ["returned"] and received == [signal.SIGUSR1]
     with pytest.raises(KeyboardInterrupt):  # anywhere else it stops at once
         cli.stop_as_ctrl_c(signal.SIGTERM, sys._getframe())
+
+
+def test_a_stopped_run_returns_to_the_shell_even_when_an_exit_handler_blocks():
+    """A thread that never ends (as a worker pool's manager can, once its workers are
+    killed) would hold the interpreter's exit for ever: the watchdog ends it."""
+    script = ("import threading, time\n"
+              "from synergy_suite import cli\n"
+              "threading.Thread(target=time.sleep, args=(600,)).start()\n"
+              "cli.exit_interrupted('stopped: here', grace_s=1.0)\n")
+    start = time.time()
+    result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 130
+    assert result.stderr.strip().splitlines()[-1] == "stopped: here"
+    assert time.time() - start < 60  # not the thread's 600 s
+
+
+def test_a_stopped_run_with_nothing_blocking_exits_through_the_normal_clean_up():
+    script = ("import atexit\n"
+              "from synergy_suite import cli\n"
+              "atexit.register(print, 'cleaned up')\n"
+              "cli.exit_interrupted('stopped: here', grace_s=60.0)\n")
+    result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 130
+    assert result.stdout.strip() == "cleaned up"  # os._exit would have skipped it
+
+
+def _search_command(workdir):
+    return [sys.executable, os.path.join(ROOT, "launch", "train.py"),
+            "--task=relocate_apple", "--action_space=joints", "--time_limit=15",
+            "--num_actors=2", "--search_budget=1", f"--workdir={workdir}"]
+
+
+@pytest.mark.heavy
+def test_ctrl_c_during_the_teacher_search_keeps_its_trials_and_leaves_no_worker(tmp_path):
+    workdir = str(tmp_path / "run")
+    process = subprocess.Popen(
+        _search_command(workdir), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    trials = os.path.join(workdir, "teacher_trials.jsonl")
+    deadline = time.time() + 300
+    while time.time() < deadline and process.poll() is None:
+        if os.path.exists(trials) and sum(1 for _ in open(trials)) >= 2:
+            break  # the search's workers are scoring plans
+        time.sleep(0.2)
+    assert process.poll() is None, process.communicate()[1]
+    os.killpg(process.pid, signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    deadline = time.time() + 30
+    while _group_alive(process.pid) and time.time() < deadline:
+        time.sleep(0.2)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    last = stderr.replace("\r", "\n").strip().splitlines()[-1]
+    assert last.startswith("stopped: the teacher search's ") and "Resume with: " in last
+    kept = int(last.split("search's ")[1].split()[0])
+    assert kept >= 2 and kept == sum(1 for line in open(trials) if line.endswith("\n"))
+    assert not _group_alive(process.pid), "a worker of the search outlived the run"
