@@ -10,6 +10,7 @@ OUT/stats.{json,md} (attempted, kept, distinct per object) and OUT/grasps.png.
 """
 
 import pathlib
+import sys
 import time
 
 import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loads
@@ -18,7 +19,7 @@ from absl import app, flags
 from synergy_suite import cli
 from synergy_suite.data import set_back, synthesis
 from synergy_suite import tasks
-from synergy_suite.tasks import objects
+from synergy_suite.tasks import mesh_object, objects
 
 _OBJECTS = flags.DEFINE_string("objects", "all",
                                f"'all' or a comma list of {', '.join(objects.NAMES)}.")
@@ -60,6 +61,8 @@ def chosen_objects():
     """--objects, and the --mesh object: with --mesh alone, that object only."""
     try:
         mesh = _MESH_OBJECT()
+        if mesh is not None:
+            print(mesh_object.rest_report(mesh), file=sys.stderr)
     except (ValueError, tasks.MeshError) as e:
         raise app.UsageError(str(e)) from e
     if mesh is None:

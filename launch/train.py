@@ -28,7 +28,7 @@ from absl import app, flags
 
 import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import cli, tasks
-from synergy_suite.tasks import physics, relocate
+from synergy_suite.tasks import mesh_object, physics, relocate
 from synergy_suite.agents import executors
 from synergy_suite.agents.npg import builder, config as config_lib, training
 from synergy_suite.experts import search as teacher
@@ -187,6 +187,8 @@ def main(argv):
         signal.signal(signum, cli.stop_as_ctrl_c)
     try:
         config = config_from_flags()
+        if config.mesh is not None:
+            print(mesh_object.rest_report(config.mesh), file=sys.stderr)
         object_build = _object_build(config)
         if object_build is None:
             # Validates names and loads the synergy bundle (before any teacher trials).

@@ -67,6 +67,12 @@ class MeshObject:
                                         density=self.density, name=self.label)
 
 
+def rest_report(mesh: MeshObject) -> str:
+    """One line on how `mesh` will lie on the table, printed before anything is built."""
+    return (f"{mesh.label}: {mesh.make_prop().describe_rest()} (the stable pose nearest the "
+            "file's orientation: turn the file to change it)")
+
+
 def from_dict(fields) -> Optional[MeshObject]:
     """A MeshObject from `dataclasses.asdict` of one (None stays None)."""
     return None if fields is None else MeshObject(**fields)

@@ -239,6 +239,12 @@ class MeshProp(composer.Entity):
         """Axis-aligned size (x, y, z) in metres in the resting orientation."""
         return self._extents
 
+    def describe_rest(self) -> str:
+        """How the object lies on the table, for a person to check: a tall, narrow pose
+        (a tool standing on its end) makes a much harder task than the same object lying."""
+        x, y, z = (float(v) * 100 for v in self._extents)
+        return f"rests {z:.1f} cm tall, {x:.1f} x {y:.1f} cm across"
+
     @property
     def decomposition_source(self) -> str:
         """'given', 'convex' (already convex), 'coacd' (decomposed now) or 'cache'."""

@@ -110,6 +110,7 @@ def test_build_datasets_takes_a_mesh_and_chooses_its_set_back(can, tmp_path):
     result = _mesh_datasets(can, tmp_path)
     assert result.returncode == 0, result.stderr
     assert "| can |" in result.stdout and "| apple |" not in result.stdout  # the mesh alone
+    assert "can: rests 9.0 cm tall, 7.0 x 7.0 cm across" in result.stderr  # before any build
     haptic = datasets.load(synthesis.dataset_path(tmp_path, "haptic_map", "can"))
     assert haptic.object_name == "can" and haptic.points.shape == (6, 128, 3)
     chosen = json.loads((tmp_path / "grasps" / "can" / "set_back.json").read_text())

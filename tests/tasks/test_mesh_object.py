@@ -86,6 +86,8 @@ def test_train_and_eval_take_a_mesh(cup, tmp_path):
                   f"--workdir={tmp_path / 'run'}")
     assert trained.returncode == 0, trained.stderr
     assert "relocate_my_cup: iteration 1" in trained.stdout
+    assert "my_cup: rests 9.0 cm tall, 9.0 x 9.0 cm across (the stable pose nearest" in \
+        trained.stderr
     evaluated = run("eval.py", "--policy=random", "--episodes=1", "--time_limit=5")
     assert evaluated.returncode == 0, evaluated.stderr
     assert evaluated.stdout.startswith("relocate_my_cup  policy=random  action_space=joints")

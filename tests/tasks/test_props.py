@@ -237,3 +237,16 @@ def test_a_prop_in_one_task_is_refused_by_a_second_with_a_clear_error():
     with pytest.raises(ValueError, match="prop 'apple' already belongs to another task; "
                                          "build a prop per task"):
         tasks.Relocate(prop)
+
+
+def test_the_rest_report_says_a_stick_modelled_upright_stands_and_one_turned_lies(tmp_path):
+    """The prop keeps the stable pose nearest the file's orientation, so the same stick
+    stands or lies as its file does; the report shows which before anything is built."""
+    stick = trimesh.creation.box(extents=(0.02, 0.02, 0.15))
+    stick.export(tmp_path / "upright.stl")
+    stick.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+    stick.export(tmp_path / "lying.stl")
+    assert props.MeshProp.from_file(tmp_path / "upright.stl").describe_rest() == (
+        "rests 15.0 cm tall, 2.0 x 2.0 cm across")
+    assert props.MeshProp.from_file(tmp_path / "lying.stl").describe_rest() == (
+        "rests 2.0 cm tall, 15.0 x 2.0 cm across")
