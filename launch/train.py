@@ -109,6 +109,9 @@ _CURRICULUM_EPISODES = flags.DEFINE_integer(
     "(its successful ones are used).", lower_bound=1)
 _RESIDUAL = flags.DEFINE_bool("residual", None, "The policy's action is added to the "
                               "--teacher's plan's: it starts as the teacher.")
+_INCREMENTAL = flags.DEFINE_bool("incremental", None, "The policy's action is added to the "
+                                 "command in force, which it observes "
+                                 "(synergy_suite/tasks/incremental.py).")
 
 
 def config_from_flags() -> config_lib.TrainConfig:
@@ -128,6 +131,7 @@ def config_from_flags() -> config_lib.TrainConfig:
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
         contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value,
         search_budget=_SEARCH_BUDGET.value, residual=_RESIDUAL.value,
+        incremental=_INCREMENTAL.value,
         curriculum_stages=_CURRICULUM_STAGES.value,
         curriculum_threshold=_CURRICULUM_THRESHOLD.value,
         curriculum_episodes=_CURRICULUM_EPISODES.value,

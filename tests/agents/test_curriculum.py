@@ -130,3 +130,32 @@ def test_a_run_starts_from_the_teachers_states_follows_its_schedule_and_resumes(
     (tmp_path / "resumed" / curriculum.FILE_NAME).write_bytes(b"")  # emptied by a crash
     with pytest.raises(training.CheckpointError, match="not a readable start-state file"):
         _curriculum_run(tmp_path, "resumed")
+
+
+@pytest.mark.heavy
+def test_an_incremental_run_starts_at_zero_and_records_its_teacher_on_the_plain_task(
+        tmp_path):
+    from synergy_suite.tasks import incremental
+    loop = _curriculum_run(tmp_path, "incremental", incremental=True, iterations=1,
+                           eval_every=1)
+    plain = builder.make_env_factory(TrainConfig(task="relocate_apple", action_space="joints",
+                                                 time_limit=200))()
+    saved = start_states.load(tmp_path / "incremental" / curriculum.FILE_NAME,
+                              start_states.state_size(plain.physics))
+    # The plan drove the task's own commands (through increments it would relocate nothing).
+    assert saved.info["successful"] >= 1
+    loop.run()
+    starts = curriculum.episode_starts(saved, loop.schedule, 0, 1, 0, 3)
+    own = incremental.IncrementalEnvironment(plain)
+    for observation, start, seed in zip(loop._executor.first_observations[0], starts,
+                                        acting.episode_seeds(1, 0, 3)):
+        acting.seed_environment(own, seed)
+        own.task.start_next_episode_at(start)
+        expected = acting.flatten_observation(own.reset().observation)
+        np.testing.assert_array_equal(observation, expected)
+        np.testing.assert_array_equal(observation[-30:], own.command)  # last_command
+    fresh = builder.make_learner(loop._config, loop._obs_dim, loop._action_dim)
+    policy = acting.NumpyPolicy(fresh.get_variables(["policy"])[0])
+    assert not policy.mean(expected).any()  # a fresh policy holds the hand: zero output
+    with pytest.raises(ValueError, match="incremental"):
+        TrainConfig(task="relocate_apple", incremental=True, residual=True)

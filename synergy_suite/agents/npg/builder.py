@@ -23,6 +23,9 @@ class TaskFactory:
     # residual added to the plan's (experts/residual.py). None: the task's own actions.
     base_plan: Optional[object] = None
     mesh: Optional[object] = None  # a tasks.MeshObject: its prop instead of `task`'s
+    # The policy's action moves the last command (tasks/incremental.py), which it
+    # observes; False: the action is the command. Not with a base plan.
+    incremental: bool = False
 
     def __call__(self, seed=None):
         from synergy_suite import tasks  # imported in the worker, not at pickling
@@ -32,6 +35,9 @@ class TaskFactory:
                          observe_time=self.observe_time,
                          clock_steps=self.clock_steps or None,
                          contact_cone=self.contact_cone, physics=self.physics)
+        if self.incremental:
+            from synergy_suite.tasks import incremental
+            return incremental.IncrementalEnvironment(env)
         if self.base_plan is None:
             return env
         from synergy_suite.experts import residual
@@ -44,7 +50,8 @@ def make_env_factory(config: TrainConfig, workdir: Optional[str] = None,
     teacher chose: read from `workdir` (teacher.json), or chosen there by trial now."""
     factory = TaskFactory(config.task, config.time_limit, config.action_space,
                           config.synergy_dir, config.observe_time, config.clock_steps,
-                          config.contact_cone, config.physics, mesh=config.mesh)
+                          config.contact_cone, config.physics, mesh=config.mesh,
+                          incremental=config.incremental)
     if not config.residual:
         return factory
     if workdir is None:
@@ -60,7 +67,7 @@ def teacher_plan(config: TrainConfig, factory: TaskFactory, workdir: Optional[st
     the run's task at its training horizon and, where the run is scored at another
     (final_time_limit), there too, with the re-grasps it is scored with."""
     from synergy_suite.experts import search
-    plain = dataclasses.replace(factory, base_plan=None)
+    plain = dataclasses.replace(factory, base_plan=None, incremental=False)
     horizon_factory = horizon_env = None
     if config.teacher == "search" and config.final_time_limit and not os.path.exists(
             os.path.join(workdir or "", search.FILE_NAME)):
@@ -81,6 +88,8 @@ def environment_shapes(env):
 def make_learner(config: TrainConfig, obs_dim: int, action_dim: int):
     from synergy_suite.agents.npg import learning  # JAX: the learner side only
     npg = config.npg
-    if config.residual:  # a zero residual at the start: the policy is its teacher
+    # A zero output at the start: a residual policy is its teacher, an incremental one
+    # holds the hand (a small constant output would add up, step after step).
+    if config.residual or config.incremental:
         npg = dataclasses.replace(npg, last_layer_scale=0.0)
     return learning.NPGLearner(obs_dim, action_dim, config.time_limit, npg, config.seed)

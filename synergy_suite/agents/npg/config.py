@@ -127,6 +127,9 @@ class TrainConfig:
     curriculum_threshold: float = 0.5
     curriculum_episodes: int = 50
     curriculum_every: int = 5
+    # The policy's action is added to the command in force, which it observes
+    # (tasks/incremental.py): a zero action holds the hand, and a grip, as they are.
+    incremental: bool = False
     npg: NPGConfig = NPGConfig()
 
     def __post_init__(self):
@@ -170,6 +173,9 @@ class TrainConfig:
                                  f"{self.curriculum_threshold}")
             if self.curriculum_episodes < 1 or self.curriculum_every < 1:
                 raise ValueError("curriculum_episodes and curriculum_every must be >= 1")
+        if self.incremental and (self.residual or self.demo_episodes):
+            raise ValueError("an incremental policy moves its own last command: it cannot "
+                             "be a residual on a plan, nor clone a plan's absolute actions")
         if self.executor not in ("local", "process", "ray"):
             raise ValueError(f"executor must be local, process or ray, got {self.executor!r}")
 
@@ -206,12 +212,14 @@ RECIPES = {
                  time_limit=200, npg=dict(init_log_std=-1.0)),
     # A policy that acts alone, trained from start states along the searched teacher's
     # successful episodes, late to early (agents/npg/curriculum.py); 4 M NPG steps,
-    # scored at the paper's 1000 steps from the task's own initial states. A narrow
-    # exploration noise, so that a start in the hand is not shaken loose at once.
+    # scored at the paper's 1000 steps from the task's own initial states. Incremental
+    # commands, so that a fresh policy holds a start in the hand; a narrow exploration
+    # noise, since incremental commands add it up along the episode.
     "curriculum": dict(teacher="search", curriculum_stages=6, observe_time=False,
+                       incremental=True,
                        contact_cone="elliptic", iterations=500, episodes_per_iteration=40,
                        time_limit=200, eval_every=25, final_time_limit=1000,
-                       npg=dict(init_log_std=-3.0, min_log_std=-4.0)),
+                       npg=dict(init_log_std=-4.5, min_log_std=-5.5)),
 }
 DEFAULT_RECIPE = "residual"
 

@@ -147,13 +147,14 @@ class TrainingLoop:
         """The curriculum's start states: the teacher's successful episodes, recorded
         once on tuning seeds and kept in the workdir."""
         from synergy_suite.experts import search
-        from synergy_suite.tasks import start_states
+        from synergy_suite.tasks import incremental, start_states
         config = self._config
         try:
             plan = builder.teacher_plan(config, self._env_factory, self._workdir,
                                         self._progress)
+            plain = env.wrapped if isinstance(env, incremental.IncrementalEnvironment) else env
             trajectories = curriculum.load_or_record(
-                self._workdir, env, plan, config.curriculum_episodes, config.seed,
+                self._workdir, plain, plan, config.curriculum_episodes, config.seed,
                 config.curriculum_every, self._progress)
         except (start_states.StartStateError, search.TeacherError) as e:
             raise CheckpointError(str(e)) from e
