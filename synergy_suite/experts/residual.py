@@ -17,10 +17,11 @@ step count (time_fraction, which residual runs should observe).
 
 import dm_env
 import numpy as np
-from dm_env import specs
+
+from synergy_suite.tasks import action_wrappers
 
 
-class ResidualEnvironment(dm_env.Environment):
+class ResidualEnvironment(action_wrappers.OffsetActionEnvironment):
     """A relocate environment whose action is added to its scripted plan's.
 
     The residual's bounds are the width of the task's spec on either side (for
@@ -29,17 +30,13 @@ class ResidualEnvironment(dm_env.Environment):
     environment's.
     """
 
+    kind = "residual"
+
     def __init__(self, env, plan):
         from synergy_suite.experts import plans
-        self._env = env
+        super().__init__(env)
         self._expert = plans.ScriptedRelocatePolicy(env, plan)
         self._plan = plan
-        spec = env.action_spec()
-        self._low = np.broadcast_to(spec.minimum, spec.shape).astype(np.float64)
-        self._high = np.broadcast_to(spec.maximum, spec.shape).astype(np.float64)
-        width = self._high - self._low
-        self._spec = specs.BoundedArray(spec.shape, np.float64, -width, width,
-                                        name="residual")
         self._base = None
 
     @property
@@ -54,8 +51,7 @@ class ResidualEnvironment(dm_env.Environment):
         return self._base.copy()
 
     def _plan_step(self, timestep):
-        self._base = None if timestep.last() else np.clip(
-            self._expert(timestep), self._low, self._high)
+        self._base = None if timestep.last() else self._clipped(self._expert(timestep))
         return timestep
 
     def reset(self) -> dm_env.TimeStep:
@@ -64,33 +60,5 @@ class ResidualEnvironment(dm_env.Environment):
     def step(self, action) -> dm_env.TimeStep:
         if self._base is None:
             return self.reset()  # as composer does after an episode's last step
-        action = np.asarray(action, np.float64)
-        if action.shape != self._spec.shape:
-            raise ValueError(f"residual action must have shape {self._spec.shape}, got "
-                             f"{action.shape}")
-        if not np.isfinite(action).all():
-            bad = np.flatnonzero(~np.isfinite(action)).tolist()
-            raise ValueError(f"non-finite residual action at indices {bad}: "
-                             f"{action[bad].tolist()}")
-        return self._plan_step(self._env.step(
-            np.minimum(np.maximum(self._base + action, self._low), self._high)))
-
-    def action_spec(self):
-        return self._spec
-
-    def observation_spec(self):
-        return self._env.observation_spec()
-
-    def reward_spec(self):
-        return self._env.reward_spec()
-
-    def discount_spec(self):
-        return self._env.discount_spec()
-
-    def close(self):
-        self._env.close()
-
-    def __getattr__(self, name):  # physics, task, random_state, ...
-        if name.startswith("__") or name == "_env":
-            raise AttributeError(name)
-        return getattr(self._env, name)
+        action = self._checked(action)
+        return self._plan_step(self._env.step(self._clipped(self._base + action)))

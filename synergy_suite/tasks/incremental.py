@@ -24,13 +24,14 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
+from synergy_suite.tasks import action_wrappers
 from synergy_suite.tasks.action_spaces import ARM_AND_WRIST
 
 OBSERVATION = "last_command"
 _GRID = 5  # points per synergy coordinate of the nearest-fingers grid
 
 
-class IncrementalEnvironment(dm_env.Environment):
+class IncrementalEnvironment(action_wrappers.OffsetActionEnvironment):
     """A relocate environment whose action is added to its last command.
 
     The action's bounds are the width of the task's spec on either side (for
@@ -39,22 +40,13 @@ class IncrementalEnvironment(dm_env.Environment):
     observations gain `last_command`.
     """
 
+    kind = "incremental"
+
     def __init__(self, env, grid: int = _GRID):
-        self._env = env
-        spec = env.action_spec()
-        self._low = np.broadcast_to(spec.minimum, spec.shape).astype(np.float64)
-        self._high = np.broadcast_to(spec.maximum, spec.shape).astype(np.float64)
-        width = self._high - self._low
-        self._spec = specs.BoundedArray(spec.shape, np.float64, -width, width,
-                                        name="increment")
+        super().__init__(env)
         self._grid_size = grid
         self._grid = None  # (synergy points, their decoded fingers / range), built once
         self._command = None
-
-    @property
-    def wrapped(self):
-        """The environment whose commands this one moves (what a scripted plan acts on)."""
-        return self._env
 
     @property
     def command(self) -> np.ndarray:
@@ -68,7 +60,7 @@ class IncrementalEnvironment(dm_env.Environment):
         space = self._env.task.action_space
         control = np.asarray(control, np.float64)
         if space.name == "joints":
-            return np.clip(space.from_control(control), self._low, self._high)
+            return self._clipped(space.from_control(control))
         if self._grid is None:
             points = np.array(list(itertools.product(
                 np.linspace(-1.0, 1.0, self._grid_size), repeat=space.synergy_size)))
@@ -94,38 +86,14 @@ class IncrementalEnvironment(dm_env.Environment):
     def step(self, action) -> dm_env.TimeStep:
         if self._command is None:
             return self.reset()
-        action = np.asarray(action, np.float64)
-        if action.shape != self._spec.shape:
-            raise ValueError(f"incremental action must have shape {self._spec.shape}, got "
-                             f"{action.shape}")
-        if not np.isfinite(action).all():
-            bad = np.flatnonzero(~np.isfinite(action)).tolist()
-            raise ValueError(f"non-finite incremental action at indices {bad}: "
-                             f"{action[bad].tolist()}")
-        self._command = np.minimum(np.maximum(self._command + action, self._low), self._high)
+        action = self._checked(action)
+        self._command = self._clipped(self._command + action)
         timestep = self._observe(self._env.step(self._command))
         if timestep.last():
             self._command = None  # the next step resets, as composer's does
         return timestep
 
-    def action_spec(self):
-        return self._spec
-
     def observation_spec(self):
         spec = collections.OrderedDict(self._env.observation_spec())
         spec[OBSERVATION] = specs.Array(self._spec.shape, np.float64, name=OBSERVATION)
         return spec
-
-    def reward_spec(self):
-        return self._env.reward_spec()
-
-    def discount_spec(self):
-        return self._env.discount_spec()
-
-    def close(self):
-        self._env.close()
-
-    def __getattr__(self, name):  # physics, task, random_state, ...
-        if name.startswith("__") or name == "_env":
-            raise AttributeError(name)
-        return getattr(self._env, name)
