@@ -6,9 +6,9 @@ Started with the object in the hand (a start-state curriculum), its first step
 swings the arm away and opens the grip, and no start counts as a success. Here
 the action is added to the command in force, so a zero action keeps every servo
 at its target: the hand stays where it is and a grip keeps its squeeze (targets
-beyond contact, which commanding the fingers to their own angles loses:
-results/hold_check.md). The policy observes the command it moves
-(`last_command`, in the task's action space), so its input stays Markov.
+beyond contact, which commanding the fingers to their own angles would lose). The
+policy observes the command it moves (`last_command`, in the task's action space),
+so its input stays Markov.
 
 The command of an episode's first step is read from the physics' controls, which
 a start state restores with the rest of its snapshot: exact in joint space; in

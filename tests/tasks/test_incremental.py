@@ -91,3 +91,13 @@ def test_in_a_synergy_space_the_arm_is_exact_and_the_fingers_the_nearest_grid_po
     mine = np.sum(((space.finger_targets(command[:k]) - control[8:]) / width) ** 2)
     for other in (np.zeros(k), np.ones(k), -np.ones(k)):
         assert mine <= np.sum(((space.finger_targets(other) - control[8:]) / width) ** 2)
+
+
+def test_a_factory_refuses_increments_on_a_base_plan():
+    from synergy_suite.agents.npg import builder
+    from synergy_suite.experts import plans
+    with pytest.raises(ValueError, match="incremental"):
+        builder.TaskFactory("relocate_apple", 20, incremental=True,
+                            base_plan=plans.RelocatePlan())
+    assert builder.TaskFactory("relocate_apple", 20, incremental=True)().action_spec().shape \
+        == (30,)

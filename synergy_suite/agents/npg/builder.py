@@ -27,6 +27,11 @@ class TaskFactory:
     # observes; False: the action is the command. Not with a base plan.
     incremental: bool = False
 
+    def __post_init__(self):
+        if self.incremental and self.base_plan is not None:
+            raise ValueError("an incremental policy moves its own last command: it cannot "
+                             "also be a residual on a base plan")
+
     def __call__(self, seed=None):
         from synergy_suite import tasks  # imported in the worker, not at pickling
         env = tasks.load(self.task if self.mesh is None else self.mesh, seed=seed, time_limit=self.time_limit,
