@@ -165,7 +165,7 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
 
     q = _clear_placement(physics, hand, prop,
                          center + np.array([0.0, -params["set_back"], params["height"]]),
-                         top=start[2] + _top_above_centre(prop, quat))
+                         top=start[2] + kinematics.top_above_centre(prop, quat))
     if q is None:
         return None
 
@@ -263,39 +263,16 @@ def _quat_to_matrix(quat):
     return trimesh.transformations.quaternion_matrix(quat)[:3, :3]
 
 
-RAISE_STEP = 0.005  # m: a placement in the object is raised by this, again and again
-
-
-def _top_above_centre(prop, quat) -> float:
-    """How far the object's highest collision vertex lies above its body origin."""
-    rotation = _quat_to_matrix(quat)
-    return max(float(np.max((part.vertices @ rotation.T)[:, 2]))
-               for part in prop.collision_parts)
-
-
 def _clear_placement(physics, hand, prop, target, top: float):
     """The arm joints that put the grasp point at `target` or, where the hand would
-    then lie in the object, as little higher as clears it (at most to the object's
-    top `top`); None where none does. Why: the hand's palm sits above its grasp point,
-    so on an object taller than that gap the palm would start inside it."""
-    target = np.array(target, np.float64)
-    while True:
-        q = kinematics.place_grasp_point(physics, hand, target)
-        if not _object_penetrated(physics, hand, prop):
-            return q
-        if target[2] >= top:
-            return None
-        target[2] = min(target[2] + RAISE_STEP, top)
+    then lie in the object, as little higher as clears it (kinematics.raised_until_clear);
+    None where none does. The hand is left placed there."""
+    placed = {}
 
-
-def _object_penetrated(physics, hand, prop, tolerance=0.01):
-    """More than 1 cm of initial penetration (DexGraspBench's rejection rule)."""
-    prop_geoms = set(physics.bind(prop.collision_geoms).element_id)
-    for contact in physics.data.contact[:physics.data.ncon]:
-        if (contact.geom1 in prop_geoms) != (contact.geom2 in prop_geoms):
-            if contact.dist < -tolerance:
-                return True
-    return False
+    def clear(point):
+        placed["q"] = kinematics.place_grasp_point(physics, hand, point)
+        return not kinematics.object_penetrated(physics, prop)
+    return None if kinematics.raised_until_clear(target, top, clear) is None else placed["q"]
 
 
 def _contact_points(physics, hand, prop):

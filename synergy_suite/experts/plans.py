@@ -89,6 +89,11 @@ class RelocatePlan:
     # and 30 % to 34 and 43 %, and the flashlight ones (set back 6 cm) from 54 and 41 %
     # to 74 and 65 %; alone or without it, the turns gain little (docs/findings.md).
     world_set_back: bool = False
+    # Raise the grasp point, in 5 mm steps up to the object's top, until the hand
+    # there lies clear of the object, as the grasp data's placements are raised. Why:
+    # the palm sits above its grasp point, so on an object taller than that gap a
+    # hand aimed at the centre comes down on the object's top and tips it over.
+    clear_placement: bool = False
 
     def __post_init__(self):
         if not 0 < self.descend_at < self.close_at < self.carry_at:
@@ -229,8 +234,10 @@ class ScriptedRelocatePolicy:
         center = position + portable.matvec(rotation.reshape(3, 3),
                                             kinematics.grasp_center(task.prop))
         center = center - [0.0, 0.0, plan.grasp_depth]
+        top = float(position[2]) + kinematics.top_above_centre(task.prop, quaternion)
         if not plan.align_yaw:
-            self._grasp_point = center + np.array([0.0, -plan.set_back, 0.0])
+            self._grasp_point = self._cleared(center + np.array([0.0, -plan.set_back, 0.0]),
+                                              top)
             self._set_goal(kinematics.solve_arm(physics, hand,
                                               self._grasp_point + [0.0, 0.0, plan.hover]))
             return
@@ -251,13 +258,25 @@ class ScriptedRelocatePolicy:
             else:
                 self._fixed["ARRy"] = turn - wrist.get("WRJ1", 0.0)
             behind = 0.0 if plan.world_set_back else turn
-            self._grasp_point = center + set_back * np.array(
-                [np.sin(behind), -np.cos(behind), 0.0])
+            self._grasp_point = self._cleared(center + set_back * np.array(
+                [np.sin(behind), -np.cos(behind), 0.0]), top)
             hover = self._grasp_point + [0.0, 0.0, plan.hover]
             q = self._solve(hover, self._placing)
             if kinematics.reach_error(physics, hand, q, hover, wrist) < plan.reach_tolerance:
                 break
         self._set_goal(q)
+
+    def _cleared(self, point, top: float) -> np.ndarray:
+        """`point`, raised until the hand there lies clear of the object where the plan
+        asks (clear_placement); as high as the top where nothing lower clears."""
+        if not self._plan.clear_placement:
+            return point
+        physics, task = self._env.physics, self._env.task
+        wrist = {"WRJ1": self._wrist_turn, "WRJ0": self._home[7]}
+        clear = lambda p: not kinematics.arm_penetrates(
+            physics, task.hand, task.prop, self._solve(p, self._placing), wrist)
+        raised = kinematics.raised_until_clear(point, top, clear)
+        return np.array([point[0], point[1], top]) if raised is None else raised
 
     def _solve(self, target, joints) -> np.ndarray:
         """The arm joint goal that puts the palm at `target`, by IK over `joints`."""

@@ -4,7 +4,8 @@ Why a search: one fixed plan teaches each object and action space only as well a
 that plan can act there; its z = 0 grasp holds the camera, hammer and flashlight
 in no episode. So every run chooses, by code and within one fixed budget, what
 the hand-tuned results once chose per object:
-- geometry: the default plan; the grasp-aligned one (hand turned to the object's
+- geometry (each raised where the hand would start in the object, as the grasp
+  data's placements are): the default plan; the grasp-aligned one (hand turned to the object's
   yaw, set back as in the grasp data); that one turned level (the palm turned
   about the vertical with the wrist's help, set back along the world's -y) and
   the same `level_near` m nearer; in the spaces that cannot open the hand
@@ -246,7 +247,7 @@ def candidate_plans(env, search: Search = SEARCH) -> List[Dict]:
     else:
         size = plans.grasp_synergy_size(space)
         grid = [tuple(p) for p in itertools.product(search.levels, repeat=size)]
-    arm = dict(gravity_compensation=True)
+    arm = dict(gravity_compensation=True, clear_placement=True)
     aligned = plans.RelocatePlan.grasp_aligned(plans.grasp_data_set_back(env), **arm)
     level = dataclasses.replace(aligned, level_turn=True, wrist_turn=True,
                                 world_set_back=True)

@@ -112,6 +112,50 @@ def place_grasp_point(physics, hand, target) -> np.ndarray:
     return q
 
 
+RAISE_STEP = 0.005  # m: a placement in the object is raised by this, again and again
+
+
+def top_above_centre(prop, quaternion) -> float:
+    """How far the object's highest collision vertex lies above its body origin
+    when it is turned by `quaternion` (w, x, y, z)."""
+    rotation = np.empty(9)
+    mujoco.mju_quat2Mat(rotation, np.asarray(quaternion, np.float64))
+    rotation = rotation.reshape(3, 3)
+    return max(float(np.max((part.vertices @ rotation.T)[:, 2]))
+               for part in prop.collision_parts)
+
+
+def object_penetrated(physics, prop, tolerance: float = 0.01) -> bool:
+    """Whether anything lies more than `tolerance` m inside the object
+    (DexGraspBench's rejection rule for an initial placement)."""
+    prop_geoms = set(physics.bind(prop.collision_geoms).element_id)
+    for contact in physics.data.contact[:physics.data.ncon]:
+        if (contact.geom1 in prop_geoms) != (contact.geom2 in prop_geoms):
+            if contact.dist < -tolerance:
+                return True
+    return False
+
+
+def raised_until_clear(target, top: float, clear) -> Optional[np.ndarray]:
+    """`target` or, where `clear(point)` says the hand placed there lies in the object,
+    the point as little higher (in RAISE_STEP steps, at most to `top`) as clears it;
+    None where none does. Why: the hand's palm sits above its grasp point, so on an
+    object taller than that gap the palm would start inside it."""
+    point = np.array(target, np.float64)
+    while not clear(point):
+        if point[2] >= top:
+            return None
+        point[2] = min(point[2] + RAISE_STEP, top)
+    return point
+
+
+def arm_penetrates(physics, hand, prop, q, wrist: Optional[Dict[str, float]] = None) -> bool:
+    """Whether the hand, with the arm at `q` and the `wrist` joints (name -> qpos;
+    default: as they are), would lie in the object; physics untouched."""
+    posed = _posed_copy(physics, hand, {**dict(zip(adroit.ARM_JOINTS, q)), **(wrist or {})})
+    return object_penetrated(posed, prop)
+
+
 def closed_hand(open_control: np.ndarray, ranges: np.ndarray, closure: float) -> np.ndarray:
     """The 30 controls of a power grasp: fingers flexed by `closure`, thumb opposed."""
     closed = np.array(open_control, np.float64)

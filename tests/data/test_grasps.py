@@ -109,17 +109,17 @@ def test_a_hand_placed_in_a_tall_object_is_raised_just_clear_of_it(tmp_path):
                   quaternion=quat)
     physics.forward()
     centre = prop.get_pose(physics)[0].copy()
-    top = centre[2] + grasps._top_above_centre(prop, quat)
+    top = centre[2] + kinematics.top_above_centre(prop, quat)
     assert top == pytest.approx(centre[2] + 0.08, abs=1e-6)
     target = centre + np.array([0.0, -0.02, 0.0])
     kinematics.place_grasp_point(physics, hand, target)
-    assert grasps._object_penetrated(physics, hand, prop)  # the palm starts in the tower
+    assert kinematics.object_penetrated(physics, prop)  # the palm starts in the tower
     q = grasps._clear_placement(physics, hand, prop, target, top)
-    assert q is not None and not grasps._object_penetrated(physics, hand, prop)
+    assert q is not None and not kinematics.object_penetrated(physics, prop)
     raised = np.array(physics.bind(hand.palm_site).xpos)
-    assert raised[2] > target[2] + grasps.RAISE_STEP
+    assert raised[2] > target[2] + kinematics.RAISE_STEP
     np.testing.assert_allclose(raised[:2], target[:2], atol=0.005)  # straight up
-    kinematics.place_grasp_point(physics, hand, raised - [0.0, 0.0, grasps.RAISE_STEP])
-    assert grasps._object_penetrated(physics, hand, prop)  # one step lower is not clear
+    kinematics.place_grasp_point(physics, hand, raised - [0.0, 0.0, kinematics.RAISE_STEP])
+    assert kinematics.object_penetrated(physics, prop)  # one step lower is not clear
     # Never above the object's top: where that does not clear, no placement.
     assert grasps._clear_placement(physics, hand, prop, target, top=target[2]) is None

@@ -126,6 +126,61 @@ def test_grasp_depth_lowers_only_the_grasp_point():
     np.testing.assert_allclose(points[0] - points[1], [0.0, 0.0, 0.02], atol=1e-12)
 
 
+def _tower_env(tmp_path):
+    import trimesh
+    from synergy_suite.tasks import mesh_object
+    path = tmp_path / "tower.stl"  # 16 cm tall: the palm, aimed at its centre, lies in it
+    trimesh.creation.box(extents=(0.05, 0.05, 0.16)).export(path)
+    return tasks.load(mesh_object.MeshObject.describe(path), seed=1, time_limit=100)
+
+
+@pytest.mark.parametrize("align_yaw", [False, True])
+def test_a_clear_placement_raises_the_grasp_point_until_the_hand_is_out_of_the_object(
+        tmp_path, align_yaw):
+    env = _tower_env(tmp_path)
+    task, points = env.task, {}
+    for clear in (False, True):
+        plan = plans.RelocatePlan(align_yaw=align_yaw, clear_placement=clear)
+        policy = plans.ScriptedRelocatePolicy(env, plan)
+        env.random_state.seed(1)  # the same episode for both
+        policy(env.reset())
+        physics = env.physics
+        points[clear] = policy._grasp_point
+        q = policy._solve(policy._grasp_point, policy._placing)
+        wrist = {"WRJ1": policy._wrist_turn, "WRJ0": policy._home[7]}
+        assert kinematics.arm_penetrates(physics, task.hand, task.prop, q, wrist) != clear
+    raised = points[True] - points[False]
+    np.testing.assert_allclose(raised[:2], 0.0, atol=1e-12)  # straight up, whole steps
+    steps = raised[2] / kinematics.RAISE_STEP
+    assert steps >= 1 and steps == pytest.approx(round(steps), abs=1e-9)
+    top = task.prop.get_pose(physics)[0][2] + kinematics.top_above_centre(
+        task.prop, task.prop.get_pose(physics)[1])
+    assert points[True][2] <= top + 1e-12
+
+
+def test_a_clear_placement_leaves_a_clear_grasp_point_where_it_is():
+    env = tasks.load("relocate_banana", seed=2, action_space="joints")  # lies low: clear
+    points = []
+    for clear in (False, True):
+        policy = plans.ScriptedRelocatePolicy(env, plans.RelocatePlan(clear_placement=clear))
+        env.random_state.seed(2)
+        policy(env.reset())
+        points.append(policy._grasp_point)
+    np.testing.assert_array_equal(points[0], points[1])
+
+
+def test_raised_until_clear_stops_at_the_top():
+    heights = []
+
+    def never(point):
+        heights.append(point[2])
+        return False
+    assert kinematics.raised_until_clear([0.0, 0.0, 0.1], 0.112, never) is None
+    np.testing.assert_allclose(heights, [0.1, 0.105, 0.11, 0.112])
+    np.testing.assert_array_equal(
+        kinematics.raised_until_clear([0.0, 0.0, 0.1], 0.2, lambda p: True), [0.0, 0.0, 0.1])
+
+
 @pytest.mark.parametrize("field", ["wrist_turn", "level_turn", "world_set_back"])
 def test_turn_options_need_a_grasp_aligned_plan(field):
     with pytest.raises(ValueError, match=f"{field} .* needs a grasp-aligned plan"):
