@@ -9,7 +9,7 @@
     python launch/eval.py --checkpoint=runs/relocate_apple_joints_seed0/checkpoint.pkl
     python launch/eval.py --checkpoint=runs/relocate_apple_joints_seed0 --sample_log_std=-2.5
 
-    python launch/eval.py --task=all --policy=scripted --action_space=synergy_closure
+    python launch/eval.py --task=all --policy=scripted --action_space=synergy_grip
 
     python launch/eval.py --checkpoint=RUN_A,RUN_B --teacher_of=RUN_A,RUN_B --report=out.md
     python launch/eval.py --checkpoint=RUN_A --teacher_of=RUN_A --pose_plot=poses.png

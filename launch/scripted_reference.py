@@ -19,7 +19,7 @@ from synergy_suite.tasks import action_spaces, objects
 
 _OUT = flags.DEFINE_string("out", "results/scripted_reference", "Output folder.")
 _OBJECTS = flags.DEFINE_list("objects", list(objects.NAMES), "Objects.")
-_SPACES = flags.DEFINE_list("action_spaces", ["joints", "synergy_closure", "synergy", "pca"],
+_SPACES = flags.DEFINE_list("action_spaces", ["joints", "synergy_grip", "synergy", "pca"],
                             "Action spaces.")
 _EPISODES = flags.DEFINE_integer("episodes", 50, "Episodes per (object, action space).")
 _SEED = flags.DEFINE_integer("seed", 0, "Seed of each environment.")

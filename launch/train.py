@@ -45,9 +45,9 @@ _RECIPE = flags.DEFINE_enum(
 _TASK = flags.DEFINE_string("task", "relocate_flashlight", f"One of {', '.join(tasks.ALL)}.")
 _MESH_OBJECT = cli.define_mesh_flags()
 _ACTION_SPACE = flags.DEFINE_enum(
-    "action_space", "synergy", ["synergy", "synergy_closure", "pca", "joints"],
-    "synergy: z + arm/wrist, fingers = R(z) (the paper's method); synergy_closure: plus a "
-    "closure value; pca: 4 eigengrasps + arm/wrist; joints: 30 actuator commands.")
+    "action_space", "synergy", ["synergy", "synergy_grip", "pca", "joints"],
+    "synergy: z + arm/wrist, fingers = R(z) (the paper's method); synergy_grip: plus a "
+    "grip from the open hand (-1) through R(z) (0) to a squeeze past it (+1); pca: 4 eigengrasps + arm/wrist; joints: 30 actuator commands.")
 _SYNERGY_DIR = flags.DEFINE_string("synergy_dir", "", "Synergy bundles (a bundle or a folder "
                                    "of <object>_z4 bundles); default: the shipped ones.")
 _OBJECT_BUILD = cli.define_object_build_flags()

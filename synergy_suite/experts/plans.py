@@ -5,8 +5,8 @@ Why: before any learning, it measures what each action space allows. One plan
 through every space; the arm is steered the same way in all of them, and only
 the fingers differ:
 - `joints`: the open hand blends into a scripted power grasp;
-- `synergy_closure`: z at the plan's grasp synergy (default: the centre of the
-  latent box), closure c from 0 to 1;
+- `synergy_grip`: z at the plan's grasp synergy (default: the centre of the
+  latent box), grip from the open hand (-1) through R(z) to the squeeze (+1);
 - `synergy`, `pca`: these spaces decode no open hand, so the coordinates move
   from the most open pose the space can decode (searched on a grid over
   [-1, 1]^k) to the grasp synergy.
@@ -48,8 +48,11 @@ class RelocatePlan:
     yaw_steps: int = 4
     reach_tolerance: float = 0.01  # m
     # The synergy coordinates the fingers close to (synergy spaces and pca; for
-    # synergy_closure without c); None: the centre of the box, 0.
+    # synergy_grip without the grip); None: the centre of the box, 0.
     grasp_synergy: Optional[Tuple[float, ...]] = None
+    # synergy_grip: the grip the fingers close to, 0 (R(z), first contact) to 1 (the
+    # full squeeze past it); the grasp synergy chooses which grasp.
+    grip: float = 0.0
     # Wrist flexion WRJ0 (rad; negative lifts the fingers) held while approaching
     # and returned to home while closing: a hand that cannot open (synergy, pca)
     # then comes down without its half-closed fingers pushing the object away.
@@ -103,6 +106,8 @@ class RelocatePlan:
                 or self.yaw_steps < 1):
             raise ValueError("ramp_steps, replan_every and yaw_steps must be >= 1, "
                              "open_grid >= 2")
+        if not 0.0 <= self.grip <= 1.0:
+            raise ValueError(f"grip must lie in [0, 1] (R(z) to the full squeeze), got {self.grip}")
         if self.retries < 0 or self.lift_check < 1 or not self.lift_height > 0:
             raise ValueError("retries must be >= 0, lift_check >= 1 and lift_height > 0; got "
                              f"{self.retries}, {self.lift_check}, {self.lift_height}")
@@ -154,8 +159,8 @@ def grasp_data_set_back(env, progress: bool = False, pilot=None) -> float:
 
 
 def grasp_synergy_size(action_space) -> int:
-    """How many synergy coordinates a grasp has in this space (synergy_closure: not c)."""
-    return action_space.synergy_size - (action_space.name == "synergy_closure")
+    """How many synergy coordinates a grasp has in this space (synergy_grip: not the grip)."""
+    return action_space.synergy_size - (action_space.name == "synergy_grip")
 
 
 def most_open_synergy(action_space, grid: int = 5) -> np.ndarray:
@@ -197,8 +202,8 @@ class ScriptedRelocatePolicy:
             full = self._home + closure * (self._closed - self._home)
             full[:ARM_AND_WRIST] = control
             return space.from_control(np.clip(full, self._ranges[:, 0], self._ranges[:, 1]))
-        if space.name == "synergy_closure":
-            synergy = np.append(self._grasp, 2.0 * closure - 1.0)
+        if space.name == "synergy_grip":  # from the open hand (-1) to the plan's grip
+            synergy = np.append(self._grasp, closure * (1.0 + self._plan.grip) - 1.0)
         else:  # from the most open pose to the grasp
             synergy = (1.0 - closure) * self._open_synergy + closure * self._grasp
         return np.concatenate([synergy, space.arm_action(control)])

@@ -12,7 +12,7 @@ the hand-tuned results once chose per object:
   (synergy, pca) each also with the wrist raised while approaching; each also
   aiming `grasp_depths` below the grasp centre;
 - in the synergy spaces, the grasp synergy the fingers close to (a grid of
-  `levels` per coordinate);
+  `levels` per coordinate), and in synergy_grip how far they grip (`grips`);
 - at the scoring horizon, the closing schedule and the re-grasps.
 Rounds, each on fresh episodes, the arm always feeding its gravity forward:
 1. screen: every candidate runs `screen_episodes` at the training horizon;
@@ -62,6 +62,7 @@ class TeacherError(ValueError):
 class Search:
     """The teacher search's candidates and budget (module docstring)."""
     levels: Tuple[float, ...] = (-1.0, 0.0, 1.0)
+    grips: Tuple[float, ...] = (0.0, 1.0)  # synergy_grip: R(z), the full squeeze
     approach_wrist: float = -0.5  # rad, the wrist-up geometries (synergy and pca)
     grasp_depths: Tuple[float, ...] = (0.0, 0.02)  # m below the grasp centre
     level_near: float = 0.02  # m nearer, the second level-turned geometry
@@ -83,6 +84,8 @@ class Search:
                              f"got {self.semifinalists} x {self.semifinal_episodes}")
         if not all(-1.0 <= v <= 1.0 for v in self.levels):
             raise ValueError(f"levels must lie in [-1, 1], got {self.levels}")
+        if not self.grips or not all(0.0 <= g <= 1.0 for g in self.grips):
+            raise ValueError(f"grips must lie in [0, 1], got {self.grips}")
         if len(self.grasp_depths) < 1 or not all(0.0 <= d < 0.1 for d in self.grasp_depths):
             raise ValueError(f"grasp_depths must lie in [0, 0.1) m, got {self.grasp_depths}")
         if not 0.0 < self.level_near < 0.1:
@@ -263,8 +266,9 @@ def candidate_plans(env, search: Search = SEARCH) -> List[Dict]:
     geometries = {f"{g}_depth{depth * 100:g}cm" if depth else g:
                   dataclasses.replace(plan, grasp_depth=depth)
                   for g, plan in geometries.items() for depth in search.grasp_depths}
-    return [dict(dataclasses.asdict(plan), grasp_synergy=synergy, geometry=g)
-            for g, plan in geometries.items() for synergy in grid]
+    grips = search.grips if space.name == "synergy_grip" else (0.0,)
+    return [dict(dataclasses.asdict(plan), grasp_synergy=synergy, grip=grip, geometry=g)
+            for g, plan in geometries.items() for synergy in grid for grip in grips]
 
 
 def plan_from(candidate: Dict):

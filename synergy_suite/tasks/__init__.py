@@ -73,7 +73,7 @@ def build_task(name, **task_kwargs) -> Relocate:
 def load(name, seed=None, **task_kwargs) -> composer.Environment:
     """A composer.Environment for a registered task, or for a MeshObject's prop.
 
-    task_kwargs: `action_space` (joints, synergy, synergy_closure, pca),
+    task_kwargs: `action_space` (joints, synergy, synergy_grip, pca),
     `synergy_dir` (a bundle, or a folder of `<object>_z4` bundles; default: the
     shipped ones) and any RelocateConfig field, e.g. `time_limit=500`.
     """

@@ -5,8 +5,8 @@ action spec and a `to_control` map:
 - `joints`: the 30 normalized actuator commands (the paper's standard DRL);
 - `synergy`: a latent z plus the 8 arm and wrist commands; the fingers get
   R(z), the regressor of the object's synergy bundle (the paper's method);
-- `synergy_closure`: `synergy` plus a closure c that blends the open hand
-  towards R(z) (our extension: the grasp data hold closed hands only);
+- `synergy_grip`: `synergy` plus a grip g that runs from the open hand through
+  R(z) to a squeeze beyond it (our extension: R(z) decodes first-contact poses only);
 - `pca`: 4 joint-angle PCA synergies (eigengrasps) plus arm and wrist.
 Every policy output is in [-1, 1] (clipped), scaled to the range the synergy
 coordinates took on the training data. Decoding runs in NumPy.
@@ -189,19 +189,32 @@ class SynergyActionSpace(_SynergyBase):
         return self.decoder.joint_angles(self._latent(synergy_action))
 
 
-class SynergyClosureActionSpace(SynergyActionSpace):
-    """[z (z_dim), closure c, arm and wrist (8)]: fingers = open + c (R(z) - open)."""
+GRIP_SQUEEZE = 1.5  # rad past the grasp pose at grip +1: the grasp synthesizer's squeeze
+_GRIP_DEADBAND = 0.05  # rad: a joint R(z) leaves nearer the open hand is not squeezed
 
-    name = "synergy_closure"
+
+class SynergyGripActionSpace(SynergyActionSpace):
+    """[z (z_dim), grip g, arm and wrist (8)]: z chooses the grasp, g how far the hand
+    is in it. g from -1 to 0 runs from the pre-shape (DAPG's open hand) to R(z), the
+    grasp pose at first contact; from 0 to +1 every joint R(z) flexes away from the
+    open hand goes up to GRIP_SQUEEZE further. Why the squeeze: position servos press
+    only as hard as their targets lead the angles, and the grasp data were held by
+    commands that led R(z)'s angles by that squeeze."""
+
+    name = "synergy_grip"
 
     @property
     def synergy_size(self):
         return self.decoder.z_dim + 1
 
     def _fingers(self, synergy_action):
-        closure = _scale(synergy_action[-1], 0.0, 1.0)
+        grip = float(_clip(synergy_action[-1], -1.0, 1.0))
         grasp = self.decoder.joint_angles(self._latent(synergy_action[:-1]))
-        return self._open + closure * (grasp - self._open)
+        away = grasp - self._open
+        if grip <= 0.0:
+            return self._open + (1.0 + grip) * away
+        flexed = np.sign(away) * (np.abs(away) > _GRIP_DEADBAND)
+        return grasp + grip * GRIP_SQUEEZE * flexed
 
 
 class EigengraspActionSpace(_SynergyBase):
@@ -220,7 +233,7 @@ class EigengraspActionSpace(_SynergyBase):
 
 ACTION_SPACES: Dict[str, Type[ActionSpace]] = {
     space.name: space for space in (JointActionSpace, SynergyActionSpace,
-                                    SynergyClosureActionSpace, EigengraspActionSpace)}
+                                    SynergyGripActionSpace, EigengraspActionSpace)}
 
 
 def check_name(name: str) -> str:

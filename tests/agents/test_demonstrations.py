@@ -19,7 +19,7 @@ def _apple(space="joints", time_limit=30):
 
 
 def test_collect_is_seeded_in_spec_and_round_trips(tmp_path):
-    env = _apple("synergy_closure")
+    env = _apple("synergy_grip")
     first = demonstrations.collect(env, 2, seed=5, progress=False)
     again = demonstrations.collect(env, 2, seed=5, progress=False)
     obs_dim, action_dim = builder.environment_shapes(env)

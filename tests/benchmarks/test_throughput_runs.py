@@ -65,7 +65,7 @@ def test_action_decoding_benchmark_prints_a_ratio_per_action_space():
         [sys.executable, os.path.join(ROOT, "benchmarks", "action_decoding.py"),
          "--steps=50", "--repeats=1"], capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert result.returncode == 0, result.stderr
-    for space in ("joints", "synergy", "synergy_closure", "pca"):
+    for space in ("joints", "synergy", "synergy_grip", "pca"):
         row = re.search(rf"\| {space} \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) % \|", result.stdout)
         assert row, result.stdout
         assert abs(float(row[3]) - 100 * float(row[1]) / float(row[2])) < 0.2

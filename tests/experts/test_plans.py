@@ -19,7 +19,7 @@ def _evaluate(space, episodes, seed=0, name="relocate_apple"):
     return evaluation.evaluate(env, policy, episodes, progress=False)
 
 
-@pytest.mark.parametrize("space", ["joints", "synergy_closure"])
+@pytest.mark.parametrize("space", ["joints", "synergy_grip"])
 def test_scripted_relocation_succeeds_on_the_apple(space):
     # Measured: 7 of the first 10 seeded episodes succeed in both spaces.
     result = _evaluate(space, 5)
@@ -53,6 +53,28 @@ def test_most_open_synergy_is_more_open_than_the_centre(space):
 def test_plan_rejects_phases_out_of_order():
     with pytest.raises(ValueError, match="descend_at < close_at < carry_at"):
         plans.RelocatePlan(close_at=30, descend_at=45)
+
+
+@pytest.mark.parametrize("grip", [-0.5, 1.5])
+def test_plan_rejects_a_grip_outside_r_of_z_to_the_squeeze(grip):
+    with pytest.raises(ValueError, match="grip must lie in"):
+        plans.RelocatePlan(grip=grip)
+
+
+@pytest.mark.parametrize("grip", [0.0, 0.5, 1.0])
+def test_a_grip_plan_opens_the_hand_then_closes_to_its_grip(grip):
+    env = tasks.load("relocate_apple", seed=0, action_space="synergy_grip", time_limit=120)
+    plan = plans.RelocatePlan(grip=grip)
+    policy = plans.ScriptedRelocatePolicy(env, plan)
+    timestep, grips = env.reset(), []
+    while not timestep.last():
+        action = policy(timestep)
+        grips.append(action[env.task.action_space.synergy_size - 1])
+        timestep = env.step(action)
+    assert grips[plan.close_at - 1] == -1.0  # the open hand until the fingers close
+    assert grips[plan.carry_at - 1] == pytest.approx(grip)
+    assert grips[-1] == pytest.approx(grip)
+    assert np.all(np.diff(grips) >= -1e-12)
 
 
 @pytest.mark.parametrize("fields", [dict(retries=-1), dict(lift_check=0),

@@ -39,7 +39,7 @@ def test_a_zero_residual_is_the_plan_step_for_step(name):
     np.testing.assert_array_equal(plain.physics.data.qpos, wrapped.physics.data.qpos)
 
 
-@pytest.mark.parametrize("space", ["joints", "synergy_closure", "pca"])
+@pytest.mark.parametrize("space", ["joints", "synergy_grip", "pca"])
 def test_the_residual_adds_to_the_plan_and_the_sum_is_clipped(space):
     plain, wrapped = _pair("relocate_apple", space)
     spec = plain.action_spec()

@@ -23,7 +23,7 @@ def _env(space, name="relocate_banana", time_limit=30):
 
 
 @pytest.mark.parametrize("space,geometries,grid", [
-    ("joints", 4, 1), ("synergy", 8, 2 ** 4), ("synergy_closure", 4, 2 ** 4),
+    ("joints", 4, 1), ("synergy", 8, 2 ** 4), ("synergy_grip", 4, 2 ** 4 * 2),
     ("pca", 8, 2 ** 4)])
 def test_candidates_cover_the_geometries_and_the_synergy_grid(space, geometries, grid):
     candidates = search.candidate_plans(_env(space), _TINY)
@@ -34,7 +34,9 @@ def test_candidates_cover_the_geometries_and_the_synergy_grid(space, geometries,
     aligned = by_name["grasp_aligned"]
     assert aligned.align_yaw and aligned.set_back == pytest.approx(0.08)  # the banana's band
     assert not by_name["default"].align_yaw
-    assert all(p.gravity_compensation for p in by_name.values())
+    assert all(p.gravity_compensation and p.clear_placement for p in by_name.values())
+    assert {c["grip"] for c in candidates} == ({0.0, 1.0} if space == "synergy_grip"
+                                               else {0.0})  # R(z) and the full squeeze
     assert aligned.approach_wrist is None and by_name["default"].approach_wrist is None
     for name, set_back in (("grasp_aligned_level", aligned.set_back),
                            ("grasp_aligned_level_near", aligned.set_back - 0.02)):
@@ -85,7 +87,7 @@ def test_a_scaled_search_keeps_at_least_one_of_each_and_refuses_no_budget():
 
 
 def test_the_search_is_deterministic_and_counts_its_steps():
-    env = _env("synergy_closure")
+    env = _env("synergy_grip")
     semifinal = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=2)
     first = search.search_plan(env, seed=3, search=semifinal, progress=False)
     assert first == search.search_plan(env, seed=3, search=semifinal, progress=False)
@@ -186,7 +188,7 @@ def test_make_plan_keeps_its_choice_and_refuses_a_broken_file(tmp_path, monkeypa
 def test_a_run_with_the_searched_teacher_demonstrates_its_plan(tmp_path):
     from synergy_suite.agents import executors
     from synergy_suite.agents.npg import training
-    config = TrainConfig(task="relocate_banana", action_space="synergy_closure", seed=2,
+    config = TrainConfig(task="relocate_banana", action_space="synergy_grip", seed=2,
                          iterations=1, episodes_per_iteration=2, time_limit=30,
                          executor="local", eval_every=1, eval_episodes=1, demo_episodes=2,
                          teacher="search")
@@ -252,7 +254,7 @@ def test_the_wrist_is_raised_while_approaching_and_home_once_closed():
 
 
 def test_a_grasp_synergy_of_the_wrong_size_is_refused():
-    env = _env("synergy_closure")
+    env = _env("synergy_grip")
     env.reset()
     with pytest.raises(ValueError, match="closes to 4 synergy coordinates; the plan gives 2"):
         plans.ScriptedRelocatePolicy(

@@ -142,10 +142,10 @@ def test_random_policy_is_seeded_and_in_bounds():
 
 def test_eval_runs_the_scripted_policy_in_a_synergy_space():
     result = _run("--task=relocate_apple", "--policy=scripted",
-                  "--action_space=synergy_closure", "--episodes=2")
+                  "--action_space=synergy_grip", "--episodes=2")
     assert result.returncode == 0, result.stderr
     line = [l for l in result.stdout.splitlines() if "success" in l][0]
-    assert "policy=scripted" in line and "action_space=synergy_closure" in line
+    assert "policy=scripted" in line and "action_space=synergy_grip" in line
     assert "episodes 2" in line
 
 

@@ -1,4 +1,4 @@
-"""The synergy, synergy_closure and pca action spaces on every task (shipped bundles)."""
+"""The synergy, synergy_grip and pca action spaces on every task (shipped bundles)."""
 
 import numpy as np
 import pytest
@@ -7,7 +7,7 @@ from synergy_suite import tasks
 from synergy_suite.models import decoder
 from synergy_suite.tasks import action_spaces
 
-SPACES = ("synergy", "synergy_closure", "pca")
+SPACES = ("synergy", "synergy_grip", "pca")
 
 
 @pytest.mark.parametrize("space", SPACES)
@@ -18,7 +18,7 @@ def test_spec_and_decoding(name, space):
     object_name = name.split("_", 1)[1]
     numpy_decoder = decoder.load_decoder(decoder.default_bundle_dir(object_name), object_name)
     spec = env.action_spec()
-    synergy_size = {"synergy": numpy_decoder.z_dim, "synergy_closure": numpy_decoder.z_dim + 1,
+    synergy_size = {"synergy": numpy_decoder.z_dim, "synergy_grip": numpy_decoder.z_dim + 1,
                     "pca": 4}[space]
     assert spec.shape == (synergy_size + 8,)
     assert np.all(spec.minimum == -1.0) and np.all(spec.maximum == 1.0)
@@ -33,17 +33,27 @@ def test_spec_and_decoding(name, space):
                                                           - numpy_decoder.z_low)
         expected = np.clip(numpy_decoder.joint_angles(z), ranges[8:, 0], ranges[8:, 1])
         np.testing.assert_allclose(control[8:], expected)
-    if space == "synergy_closure":  # closure -1 -> the open hand, +1 -> R(z)
-        open_action, closed_action = action.copy(), action.copy()
-        open_action[numpy_decoder.z_dim] = -1.0
-        closed_action[numpy_decoder.z_dim] = 1.0
-        np.testing.assert_allclose(space_object.to_control(open_action)[8:],
-                                   np.clip(0.0, ranges[8:, 0], ranges[8:, 1]))
+    if space == "synergy_grip":  # grip -1: the open hand, 0: R(z), +1: squeezed past it
+        def fingers(grip):
+            gripped = action.copy()
+            gripped[numpy_decoder.z_dim] = grip
+            return space_object.to_control(gripped)[8:]
+        open_hand = np.clip(0.0, ranges[8:, 0], ranges[8:, 1])
+        np.testing.assert_allclose(fingers(-1.0), open_hand)
         z = numpy_decoder.z_low + (action[:4] + 1) / 2 * (numpy_decoder.z_high
                                                           - numpy_decoder.z_low)
-        np.testing.assert_allclose(
-            space_object.to_control(closed_action)[8:],
-            np.clip(numpy_decoder.joint_angles(z), ranges[8:, 0], ranges[8:, 1]))
+        grasp = numpy_decoder.joint_angles(z)
+        np.testing.assert_allclose(fingers(0.0), np.clip(grasp, ranges[8:, 0], ranges[8:, 1]))
+        np.testing.assert_allclose(fingers(-0.5), np.clip(
+            (grasp + open_hand) / 2, ranges[8:, 0], ranges[8:, 1]))
+        away = grasp - open_hand
+        squeezed = np.abs(away) > 0.05
+        step = fingers(1.0) - fingers(0.0)
+        assert np.all(step[~squeezed] == 0.0)  # joints R(z) leaves open stay
+        assert np.all(step[squeezed] * np.sign(away[squeezed]) >= 0.0)  # further, or at the limit
+        assert np.any(np.abs(step) > 0.1)
+        np.testing.assert_allclose(fingers(1.0), np.clip(
+            grasp + 1.5 * np.sign(away) * squeezed, ranges[8:, 0], ranges[8:, 1]))
     timestep = env.step(action)
     assert np.isfinite(timestep.reward)
     with pytest.raises(ValueError, match="non-finite"):
