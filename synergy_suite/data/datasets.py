@@ -2,8 +2,9 @@
 
 Contact-map dataset (paper 2.2.2): contact point clouds of one object, split
 train/test. Haptic-map dataset (2.3.1): pairs of (contact cloud h', 22 finger
-joint angles u') with the id of the grasp each pair came from and the 22
-finger commands that held that grasp (the regressor may learn either). Both are .npz
+joint angles u') with the id of the grasp each pair came from, the 22
+finger commands that held that grasp and the 22 of its pre-shape (the
+regressor may learn any of them). Both are .npz
 files without pickles, carrying a format version, their kind, the object name
 and (haptic) the joint order; `load` checks all of it and never writes.
 """
@@ -17,9 +18,9 @@ import numpy as np
 from synergy_suite import fileio
 from synergy_suite.tasks.adroit import FINGER_JOINTS
 
-FORMAT_VERSION = 2  # 2: haptic finger_commands
+FORMAT_VERSION = 3  # 2: haptic finger_commands; 3: haptic pre_shapes
 KINDS = ("contact_map", "haptic_map")
-HAPTIC_TARGETS = ("joint_angles", "finger_commands")  # per pair, (22,) each
+HAPTIC_TARGETS = ("joint_angles", "finger_commands", "pre_shapes")  # per pair, (22,) each
 
 
 class DatasetError(ValueError):
@@ -35,6 +36,7 @@ class Dataset:
     joint_angles: Optional[np.ndarray] = None  # (n, 22) float32, haptic only
     grasp_ids: Optional[np.ndarray] = None  # (n,) int64, haptic only
     finger_commands: Optional[np.ndarray] = None  # (n, 22) float32, haptic only
+    pre_shapes: Optional[np.ndarray] = None  # (n, 22) float32, haptic only
     joint_names: tuple = FINGER_JOINTS
 
     def split(self, test: bool):
@@ -44,7 +46,8 @@ class Dataset:
         return dataclasses.replace(self, points=self.points[mask], is_test=self.is_test[mask],
                                    joint_angles=pick(self.joint_angles),
                                    grasp_ids=pick(self.grasp_ids),
-                                   finger_commands=pick(self.finger_commands))
+                                   finger_commands=pick(self.finger_commands),
+                                   pre_shapes=pick(self.pre_shapes))
 
     def validate(self, source: str = "<dataset>"):
         def fail(message):
@@ -85,7 +88,7 @@ def save(path, dataset: Dataset):
     if dataset.kind == "haptic_map":
         arrays.update(joint_angles=dataset.joint_angles, grasp_ids=dataset.grasp_ids,
                       finger_commands=dataset.finger_commands,
-                      joint_names=np.array(dataset.joint_names))
+                      pre_shapes=dataset.pre_shapes, joint_names=np.array(dataset.joint_names))
     with fileio.atomic_output(path) as tmp:
         with open(tmp, "wb") as f:
             np.savez(f, **arrays)  # float clouds barely compress; zlib only costs time
@@ -113,6 +116,7 @@ def load(path, kind: Optional[str] = None, object_name: Optional[str] = None) ->
         points=contents["points"], is_test=contents["is_test"],
         joint_angles=contents.get("joint_angles"), grasp_ids=contents.get("grasp_ids"),
         finger_commands=contents.get("finger_commands"),
+        pre_shapes=contents.get("pre_shapes"),
         joint_names=tuple(str(n) for n in contents.get("joint_names", FINGER_JOINTS)))
     dataset.validate(path)
     if kind is not None and dataset.kind != kind:

@@ -6,15 +6,19 @@ One attempt (deterministic for its seed):
 2. IK over the arm joints puts DAPG's grasp point `S_grasp` at a random offset
    from the object's centre, raised where the hand would lie in the object until
    it is clear (a tall object, a bowl's rim); the wrist is jittered; the hand
-   opens to a pre-shape;
-3. the fingers close along a coupled, human-like motion (each finger's joints
-   flex together with a random distal/proximal coupling; the thumb opposes),
-   each finger stopping once its touch sensors report contact, plus a squeeze;
-   a random share of attempts closes only index, middle and thumb (precision);
+   opens;
+3. the fingers close along one coupled, human-like motion (each finger's joints
+   flex together; the thumb opposes), each finger stopping once its touch
+   sensors report contact, plus a squeeze; a random share of attempts closes
+   only index, middle and thumb, the others tucked in (precision). The closing itself holds nothing
+   random: what varies a pose is where the hand meets the object, which its
+   contact map shows, so R(z) can recover the pose from the map;
 4. the arm lifts, holds and shakes; the grasp is kept only if the object stays
    lifted and in the hand.
-A kept grasp records its 22 finger joint angles (after closing, before the
-lift), the 22 finger commands that held it (the servos' targets lead the
+A kept grasp records its pre-shape (the 22 finger commands of the closing
+motion just before the first finger met the object: the open hand shaped for
+this grasp), its 22 finger joint angles (after closing, before the lift), the
+22 finger commands that held it (the servos' targets lead the
 angles by the squeeze: commanding the angles alone drops most camera grasps),
 the hand-object contact points and a per-vertex contact map: on a
 densified object mesh, c = 1 - 2 (sigmoid(k d) - 0.5) of the distance d from each
@@ -50,9 +54,8 @@ class GraspSampler:
     set_back: tuple = (0.01, 0.09)
     yaw_spread: float = 0.6
     height: tuple = (-0.005, 0.02)
-    closure: tuple = (0.7, 1.0)
-    distal_coupling: tuple = (0.5, 1.2)  # J1, J0 flexion relative to J2
-    thumb_jitter: float = 0.15
+    closure: float = 1.0  # share of each finger's flexion range the closing aims at
+    distal_coupling: float = 1.0  # J1, J0 flexion relative to J2
     wrist_jitter: float = 0.15
     precision_share: float = 0.3
     touch_threshold: float = 0.05  # N on a finger's sensors to stop closing it
@@ -63,9 +66,7 @@ class GraspSampler:
         return dict(
             yaw=float(rng.choice([0.0, np.pi]) + rng.uniform(-self.yaw_spread, self.yaw_spread)),
             set_back=u(self.set_back),
-            height=u(self.height), closure=u(self.closure),
-            coupling=rng.uniform(*self.distal_coupling, size=4),
-            thumb=rng.uniform(-self.thumb_jitter, self.thumb_jitter, size=5),
+            height=u(self.height),
             wrist=rng.uniform(-self.wrist_jitter, self.wrist_jitter, size=2),
             precision=bool(rng.uniform() < self.precision_share))
 
@@ -73,6 +74,7 @@ class GraspSampler:
 @dataclasses.dataclass
 class GraspRecord:
     seed: int
+    pre_shape: np.ndarray  # (22,) finger commands before the first contact, FINGER_JOINTS order
     joint_angles: np.ndarray  # (22,) finger joints, adroit.FINGER_JOINTS order
     finger_commands: np.ndarray  # (22,) finger actuator targets held while lifting, same order
     contact_points: np.ndarray  # (k, 3) object frame
@@ -173,40 +175,52 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     control = hand.home_control(physics)
     control[:6] = q / kinematics.SERVO_RATIO
     control[6:8] = np.clip(control[6:8] + params["wrist"], ranges[6:8, 0], ranges[6:8, 1])
+    # Where each finger's coupled closing aims; the thumb opposes.
+    names = adroit.ACTUATORS
+    goal = control.copy()
+    for f in _FINGERS:
+        for joint, factor in (("J2", 1.0), ("J1", sampler.distal_coupling),
+                              ("J0", sampler.distal_coupling)):
+            i = names.index(f"A_{f}{joint}")
+            goal[i] = min(sampler.closure * factor * ranges[i, 1], ranges[i, 1])
+    for name, value in kinematics.THUMB_OPPOSED.items():
+        i = names.index(name)
+        goal[i] = np.clip(value, ranges[i, 0], ranges[i, 1])
+    active = ("FF", "MF") if params["precision"] else _FINGERS
+    # A precision grasp tucks the idle fingers in while the hand settles, as a
+    # hand does for a pinch: to the commands a power grasp's finger that misses the
+    # object ends at (goal and squeeze), so the map (no contact there) tells where
+    # they are either way.
+    tucked = [i for i, n in enumerate(names) if n[2:4] in set(_FINGERS) - set(active)]
+    control[tucked] = _squeezed(goal[tucked], control[tucked], goal[tucked], sampler.squeeze,
+                                ranges[tucked])
     for _ in range(30):
         kinematics.step(env, control)
 
     # Coupled closing, finger by finger, until touch.
-    goal = control.copy()
-    names = adroit.ACTUATORS
-    active = ("FF", "MF") if params["precision"] else _FINGERS
-    for f, coupling in zip(_FINGERS, params["coupling"]):
-        if f not in active:
-            continue
-        for joint, factor in (("J2", 1.0), ("J1", coupling), ("J0", coupling)):
-            i = names.index(f"A_{f}{joint}")
-            goal[i] = min(params["closure"] * factor * ranges[i, 1], ranges[i, 1])
-    for (name, value), jitter in zip(kinematics.THUMB_OPPOSED.items(), params["thumb"]):
-        i = names.index(name)
-        goal[i] = np.clip(value + jitter, ranges[i, 0], ranges[i, 1])
     closing = list(active) + ["TH"]
     finger_of = {i: n[2:4] for i, n in enumerate(names) if n[2:4] in closing}
-    pre_shape, frozen, steps = control.copy(), set(), 80
+    open_hand, frozen, steps = control.copy(), set(), 80
+    pre_shape = None  # the closing's commands while no finger was on the object yet
     finger_geoms = _finger_geoms(physics, hand)
     prop_geoms = set(physics.bind(prop.collision_geoms).element_id)
     for k in range(1, steps + 1):
         touch = _touch(physics, hand)
         on_object = _fingers_on(physics, finger_geoms, prop_geoms)
+        if on_object and pre_shape is None:
+            pre_shape = control[ARM_AND_WRIST:].copy()
         # Touch sensors also fire on the table: a finger stops only on the object.
         frozen |= {f for f in closing if f in on_object
                    and touch[list(_TOUCH_OF_FINGER[f])].sum() > sampler.touch_threshold}
         for i, f in finger_of.items():
             if f not in frozen:  # a touching finger stops where it is
-                control[i] = pre_shape[i] + (goal[i] - pre_shape[i]) * k / steps
+                control[i] = open_hand[i] + (goal[i] - open_hand[i]) * k / steps
         kinematics.step(env, control)
-    for i in finger_of:  # squeeze: a little further than first contact
-        control[i] = np.clip(control[i] + sampler.squeeze * np.sign(goal[i] - pre_shape[i]),
-                             ranges[i, 0], ranges[i, 1])
+    if pre_shape is None:  # no finger met the object while closing
+        return None
+    closed = list(finger_of)  # squeeze: a little further than first contact
+    control[closed] = _squeezed(control[closed], open_hand[closed], goal[closed],
+                                sampler.squeeze, ranges[closed])
     for _ in range(20):
         kinematics.step(env, control)
     finger_joints = physics.bind(hand.joints[8:])
@@ -234,9 +248,14 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     world = mesh.vertices @ rotation.T + position
     contact_map = contact_values(hand_distance(geometry, world))
     local_contacts = (contact_points - position) @ rotation
-    return GraspRecord(seed=seed, joint_angles=joint_angles, finger_commands=finger_commands,
-                       contact_points=local_contacts,
+    return GraspRecord(seed=seed, pre_shape=pre_shape, joint_angles=joint_angles,
+                       finger_commands=finger_commands, contact_points=local_contacts,
                        contact_map=contact_map, precision=params["precision"])
+
+
+def _squeezed(command, start, goal, squeeze, ranges):
+    """`command` moved `squeeze` rad further in the closing's direction (start to goal)."""
+    return np.clip(command + squeeze * np.sign(goal - start), ranges[:, 0], ranges[:, 1])
 
 
 def _finger_geoms(physics, hand):

@@ -32,7 +32,7 @@ from synergy_suite.data import contactdb, datasets, grasps, set_back
 from synergy_suite.tasks import objects, physics as physics_lib
 from synergy_suite.tasks.mesh_object import MeshObject
 
-CHUNK_FORMAT_VERSION = 2  # 2: finger commands
+CHUNK_FORMAT_VERSION = 3  # 2: finger commands; 3: pre-shapes, closing without randomness
 MIN_CLOUDS = 5  # per dataset: its 10 % test split holds at least one
 MIN_POINTS = 16  # per cloud
 
@@ -164,6 +164,7 @@ def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> di
         format_version=np.int64(CHUNK_FORMAT_VERSION), key=np.str_(config.chunk_key(object_name, band)),
         attempted=np.int64(len(seeds)), cpu_seconds=np.float64(time.process_time() - start),
         seeds=np.array([r.seed for r in kept], np.int64),
+        pre_shapes=np.array([r.pre_shape for r in kept], np.float32).reshape(-1, 22),
         joint_angles=np.array([r.joint_angles for r in kept], np.float32).reshape(-1, 22),
         finger_commands=np.array([r.finger_commands for r in kept], np.float32).reshape(-1, 22),
         contact_counts=counts,
@@ -382,6 +383,7 @@ def kept_grasps(out, object_name: str, config: GenerationConfig) -> dict:
                       for i in range(len(p["seeds"]))]
     return dict(
         seeds=np.concatenate([p["seeds"] for p in parts])[:n],
+        pre_shapes=np.concatenate([p["pre_shapes"] for p in parts])[:n],
         joint_angles=np.concatenate([p["joint_angles"] for p in parts])[:n],
         finger_commands=np.concatenate([p["finger_commands"] for p in parts])[:n],
         contact_maps=np.concatenate([p["contact_maps"] for p in parts])[:n],
@@ -458,7 +460,7 @@ def assemble(out, object_name: str, config: GenerationConfig) -> Dict[str, pathl
         kind="haptic_map", object_name=name, points=np.stack(clouds),
         is_test=test_grasps[ids], joint_angles=grasp_set["joint_angles"][ids],
         finger_commands=grasp_set["finger_commands"][ids],
-        grasp_ids=grasp_set["seeds"][ids])
+        pre_shapes=grasp_set["pre_shapes"][ids], grasp_ids=grasp_set["seeds"][ids])
     paths = dict(contact_map=dataset_path(out, "contact_map", object_name),
                  haptic_map=dataset_path(out, "haptic_map", object_name))
     datasets.save(paths["contact_map"], contact_set)

@@ -13,6 +13,7 @@ def _haptic(n=10, points=16, seed=0):
         is_test=datasets.split_mask(n, 0.2, rng),
         joint_angles=rng.uniform(0, 1.5, size=(n, 22)).astype(np.float32),
         finger_commands=rng.uniform(0, 1.5, size=(n, 22)).astype(np.float32),
+        pre_shapes=rng.uniform(0, 0.5, size=(n, 22)).astype(np.float32),
         grasp_ids=np.arange(n, dtype=np.int64) // 3)
 
 
@@ -24,6 +25,9 @@ def test_round_trip_and_split(tmp_path):
     np.testing.assert_array_equal(loaded.points, original.points)
     np.testing.assert_array_equal(loaded.joint_angles, original.joint_angles)
     np.testing.assert_array_equal(loaded.finger_commands, original.finger_commands)
+    np.testing.assert_array_equal(loaded.pre_shapes, original.pre_shapes)
+    np.testing.assert_array_equal(loaded.split(test=True).pre_shapes,
+                                  original.pre_shapes[original.is_test])
     np.testing.assert_array_equal(loaded.grasp_ids, original.grasp_ids)
     np.testing.assert_array_equal(loaded.split(test=True).finger_commands,
                                   original.finger_commands[original.is_test])
@@ -52,6 +56,8 @@ def test_load_checks_kind_object_and_never_writes(tmp_path):
     ("joint_angles", np.zeros((10, 22), np.float64), r"joint_angles must be float32"),
     ("finger_commands", None, r"finger_commands must be float32 of shape"),
     ("finger_commands", np.full((10, 22), np.inf, np.float32), "finger_commands has non-finite"),
+    ("pre_shapes", None, r"pre_shapes must be float32 of shape"),
+    ("pre_shapes", np.zeros((10, 22), np.float16), r"pre_shapes must be float32"),
     ("joint_names", tuple(reversed(FINGER_JOINTS)), "joint order"),
     ("grasp_ids", np.zeros(10, np.int32), "grasp_ids must be int64"),
 ])

@@ -53,6 +53,26 @@ def test_records_keep_the_commands_that_held_the_grasp(apple, kept):
         assert np.all(record.finger_commands[flexion] > record.joint_angles[flexion] + 0.1)
 
 
+def test_records_keep_the_pre_shape_the_closing_passed_before_contact(apple, kept):
+    env, _ = apple
+    ranges = env.task.hand.control_ranges(env.physics)[8:]
+    open_hand = env.task.hand.home_control(env.physics)[8:]
+    flexion = [adroit.FINGER_JOINTS.index(f"{f}J2") for f in ("FF", "MF")]
+    for record in kept:
+        assert record.pre_shape.shape == (len(adroit.FINGER_JOINTS),)
+        assert np.all(record.pre_shape >= ranges[:, 0]) and np.all(record.pre_shape <= ranges[:, 1])
+        # On the way from the open hand to the grasp: no further than the commands held.
+        assert np.all(record.pre_shape[flexion] >= open_hand[flexion])
+        assert np.all(record.pre_shape[flexion] < record.finger_commands[flexion])
+
+
+def test_the_closing_holds_nothing_random(apple):
+    # Two attempts that meet the object alike close alike: only the placement is drawn.
+    sampler = grasps.GraspSampler()
+    drawn = sampler.sample(np.random.default_rng(0))
+    assert set(drawn) == {"yaw", "set_back", "height", "wrist", "precision"}
+
+
 def test_holding_with_the_angles_replays_the_same_grasp(apple, kept):
     env, mesh = apple
     sampler = set_back.sampler(APPLE_BAND)
@@ -87,6 +107,7 @@ def test_an_attempt_is_deterministic_for_its_seed(apple, kept):
     again = grasps.attempt(env, kept[0].seed, sampler, mesh=mesh)
     np.testing.assert_array_equal(again.joint_angles, kept[0].joint_angles)
     np.testing.assert_array_equal(again.finger_commands, kept[0].finger_commands)
+    np.testing.assert_array_equal(again.pre_shape, kept[0].pre_shape)
     np.testing.assert_array_equal(again.contact_map, kept[0].contact_map)
 
 

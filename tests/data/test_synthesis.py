@@ -130,10 +130,10 @@ def test_chunks_of_an_older_format_are_refused(built, tmp_path):
     shutil.copytree(out / "grasps", tmp_path / "grasps")
     path = tmp_path / "grasps" / "apple" / "chunk_00000.npz"
     with np.load(path) as data:
-        old = {k: data[k] for k in data.files if k != "finger_commands"}
-    old["format_version"] = np.int64(1)  # before the chunks kept the finger commands
+        old = {k: data[k] for k in data.files if k != "pre_shapes"}
+    old["format_version"] = np.int64(2)  # before the chunks kept the pre-shapes
     np.savez(path, **old)
-    with pytest.raises(synthesis.GenerationError, match="chunk format 1, expected 2"):
+    with pytest.raises(synthesis.GenerationError, match="chunk format 2, expected 3"):
         synthesis.kept_grasps(tmp_path, "apple", CONFIG)
 
 
@@ -163,6 +163,7 @@ def test_unrotated_haptic_clouds_lie_in_the_high_contact_region(built):
     assert np.median(contact_map[nearest] / contact_map.max()) > 0.6
     np.testing.assert_allclose(haptic.joint_angles[first], grasp_set["joint_angles"][0])
     np.testing.assert_allclose(haptic.finger_commands[first], grasp_set["finger_commands"][0])
+    np.testing.assert_allclose(haptic.pre_shapes[first], grasp_set["pre_shapes"][0])
 
 
 def test_assembly_is_deterministic(built, tmp_path):
