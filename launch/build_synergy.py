@@ -36,7 +36,9 @@ _REGRESSOR_Z = flags.DEFINE_list("regressor_z_dims", ["4"], "Latent sizes given 
                                  "and a bundle.")
 _OBJECTIVE = flags.DEFINE_enum("objective", "flow_matching", list(training.OBJECTIVES),
                                "CNF training objective.")
-_ITERATIONS = flags.DEFINE_integer("iterations", 600, "CNF iterations.")
+_ITERATIONS = flags.DEFINE_integer("iterations", 3500, "CNF iterations (the paper's 3,500).")
+_CURVE_EVERY = flags.DEFINE_integer("curve_every", 500, "Test CD and EMD every N CNF "
+                                    "iterations (0: only at 50 and the end).")
 _BATCH = flags.DEFINE_integer("batch_clouds", 8, "Clouds per CNF iteration.")
 _FIELD_POINTS = flags.DEFINE_integer("field_points", 512, "Points per cloud in the objective.")
 _LR = flags.DEFINE_float("learning_rate", 1e-3, "Peak CNF learning rate.")
@@ -87,7 +89,8 @@ def config_from_flags() -> build.BuildConfig:
         cnf=cnf_config, regressor=training.RegressorTrainConfig(
             iterations=_REG_ITERATIONS.value, seed=_SEED.value),
         regressor_z_dims=regressor_z, eval_clouds=_EVAL_CLOUDS.value,
-        eval_points=_EVAL_POINTS.value, regressor_target=_REG_TARGET.value)
+        eval_points=_EVAL_POINTS.value, regressor_target=_REG_TARGET.value,
+        curve_every=_CURVE_EVERY.value)
 
 
 def main(argv):

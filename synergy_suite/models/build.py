@@ -2,7 +2,8 @@
 
 Per object and latent size: the encoder + CNF on the contact-map dataset (test
 Chamfer and exact EMD after `early_iteration` iterations and at the end: the
-Table 1 analogue), the cloud-PCA baseline on the same clouds, and for the
+Table 1 analogue; every `curve_every` iterations too, to show whether the test
+error still falls), the cloud-PCA baseline on the same clouds, and for the
 latent sizes in `regressor_z_dims` the regressor on frozen encoder codes of the
 haptic-map dataset (per-joint test error in % of each joint's range) and a
 saved synergy bundle. Every finished piece is written to `workdir` as JSON
@@ -37,6 +38,7 @@ class BuildConfig:
     regressor: training.RegressorTrainConfig = training.RegressorTrainConfig()
     regressor_z_dims: Sequence[int] = (4,)
     early_iteration: int = 50  # the paper's first Table 1 column
+    curve_every: int = 500  # test CD and EMD along training (0: none)
     eval_clouds: int = 8  # test clouds per evaluation
     eval_points: int = 1024  # points per cloud for CD and exact EMD
     # What R(z) and the eigengrasps learn per grasp: the held joint angles (the
@@ -73,8 +75,9 @@ def build_cnf(config: BuildConfig, object_name: str, z_dim: int, contact, progre
     test = ((contact.split(test=True).points - center) / scale)[: config.eval_clouds]
     cnf_config = dataclasses.replace(config.cnf, z_dim=z_dim)
     row_path = folder / "cnf.json"
-    early_path = folder / "early.json"
+    early_path, curve_path = folder / "early.json", folder / "curve.json"
     early = _read_json(early_path)
+    curve = _read_json(curve_path) or []  # [{iteration, chamfer, emd}], resumed as it was
 
     def on_iteration(i, state):
         nonlocal early
@@ -82,6 +85,11 @@ def build_cnf(config: BuildConfig, object_name: str, z_dim: int, contact, progre
             cd, emd, _ = training.reconstruction_errors(state, test, z_dim, config.eval_points)
             early = dict(chamfer=cd, emd=emd)
             _write_json(early_path, early)
+        if (config.curve_every and i % config.curve_every == 0
+                and all(p["iteration"] != i for p in curve)):
+            cd, emd, _ = training.reconstruction_errors(state, test, z_dim, config.eval_points)
+            curve.append(dict(iteration=i, chamfer=cd, emd=emd))
+            _write_json(curve_path, curve)
 
     state, history = training.train_cnf(
         train, cnf_config, checkpoint_path=str(folder / "cnf_checkpoint.msgpack"),
@@ -90,7 +98,7 @@ def build_cnf(config: BuildConfig, object_name: str, z_dim: int, contact, progre
     if row is None:
         cd, emd, recon = training.reconstruction_errors(state, test, z_dim, config.eval_points)
         row = dict(object=object_name, z_dim=z_dim, objective=cnf_config.objective,
-                   iterations=cnf_config.iterations, early=early,
+                   iterations=cnf_config.iterations, early=early, curve=curve,
                    final=dict(chamfer=cd, emd=emd), train_seconds=history["seconds"][-1],
                    clouds_per_second=cnf_config.batch_clouds * len(history["seconds"])
                    / max(history["seconds"][-1], 1e-9),

@@ -42,7 +42,23 @@ def table1_markdown(cnf_rows: List[dict], pca_rows: List[dict]) -> str:
         lines.append(f"| cloud PCA k={pca_rows[0]['components']} | — | "
                      f"{np.mean([r['chamfer'] for r in pca_rows]):.4g} | "
                      f"{np.mean([r['emd'] for r in pca_rows]):.4g} | {len(pca_rows)} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + curve_markdown(cnf_rows)) + "\n"
+
+
+def curve_markdown(cnf_rows: List[dict]) -> List[str]:
+    """Test CD along training, one row per model that recorded it (none: no lines)."""
+    rows = [r for r in cnf_rows if r.get("curve")]
+    if not rows:
+        return []
+    points = sorted({p["iteration"] for r in rows for p in r["curve"]})
+    lines = ["", "Test CD along training:", "",
+             "| object | model | " + " | ".join(f"@{i}" for i in points) + " |",
+             "|---|---|" + "---|" * len(points)]
+    for r in rows:
+        at = {p["iteration"]: p["chamfer"] for p in r["curve"]}
+        lines.append(f"| {r['object']} | CNF z={r['z_dim']} | "
+                     + " | ".join(_fmt(at.get(i)) for i in points) + " |")
+    return lines
 
 
 def regressor_markdown(rows: List[dict]) -> str:

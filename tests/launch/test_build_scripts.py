@@ -47,7 +47,7 @@ def test_build_datasets_rejects_unknown_objects(tmp_path):
 def test_build_synergy_writes_tables_figures_and_a_bundle_and_resumes(data_dir, tmp_path):
     args = [f"--data={data_dir}", f"--workdir={tmp_path}", "--objects=apple", "--z_dims=4",
             "--iterations=52", "--batch_clouds=2", "--field_points=32", "--eval_clouds=1",
-            "--eval_points=64", "--regressor_iterations=20"]
+            "--eval_points=64", "--regressor_iterations=20", "--curve_every=26"]
     first = _run("build_synergy.py", *args)
     assert first.returncode == 0, first.stderr
     assert "CNF z=4" in first.stdout and "cloud PCA k=4" in first.stdout
@@ -57,6 +57,10 @@ def test_build_synergy_writes_tables_figures_and_a_bundle_and_resumes(data_dir, 
         assert (tmp_path / name).exists(), name
     row = json.loads((tmp_path / "apple" / "z4" / "cnf.json").read_text())
     assert row["early"] is not None and row["iterations"] == 52
+    # The test error along training, every 26 iterations; its last point is the end's.
+    assert [p["iteration"] for p in row["curve"]] == [26, 52]
+    assert row["curve"][-1]["chamfer"] == pytest.approx(row["final"]["chamfer"])
+    assert "Test CD along training" in first.stdout and "@26" in first.stdout
     bundle = synergy.load(tmp_path / "apple" / "z4" / "bundle", object_name="apple")
     assert bundle.z_dim == 4
     stamp = (tmp_path / "apple" / "z4" / "cnf.json").stat().st_mtime_ns
