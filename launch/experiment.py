@@ -20,6 +20,8 @@ import io
 import json
 import os
 import platform
+import shlex
+import sys
 import time
 
 import synergy_suite  # noqa: F401  first: picks MUJOCO_GL before dm_control loads
@@ -108,7 +110,13 @@ def main(argv):
     for k, (name, space, seed) in enumerate(config.runs()):
         print(f"[{k + 1}/{len(config.runs())}] {experiment.label(name)} {space} seed {seed}",
               flush=True)
-        results.append(experiment.run_one(config, name, space, seed))
+        try:
+            results.append(experiment.run_one(config, name, space, seed))
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the runs' own checkpoints keep them
+            command = " ".join(shlex.quote(a) for a in ["python", *sys.argv])
+            cli.exit_interrupted(f"stopped: {k} of {len(config.runs())} runs finished, the "
+                                 f"others keep what they saved in {config.workdir}. Resume "
+                                 f"with: {command}")
     wall = time.time() - start
     os.makedirs(_OUT.value, exist_ok=True)
     table = experiment.table2(config, results)

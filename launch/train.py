@@ -21,7 +21,6 @@ checkpoint (every --checkpoint_every iterations) in --workdir.
 import dataclasses
 import os
 import shlex
-import signal
 import sys
 
 from absl import app, flags
@@ -187,8 +186,6 @@ def _build_object(config, object_build):
 
 def main(argv):
     del argv
-    for signum in (signal.SIGINT, signal.SIGTERM):  # both stop the run, never dropped
-        signal.signal(signum, cli.stop_as_ctrl_c)
     try:
         config = config_from_flags()
         if config.mesh is not None:

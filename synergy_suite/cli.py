@@ -1,9 +1,10 @@
 """absl's app.run for the command-line front-ends, with errors a person can read.
 
 A bad flag value or a usage error prints one line, `PROGRAM: error: PROBLEM (see
---help)`, on stderr and exits with status 2: no traceback, no page of help. Ctrl-C
-(or a KeyboardInterrupt a script raises on SIGTERM) that the script does not handle
-itself prints `PROGRAM: interrupted` and exits with status 130.
+--help)`, on stderr and exits with status 2: no traceback, no page of help. SIGTERM
+stops every script as Ctrl-C does (a KeyboardInterrupt, so worker pools are shut
+down on the way out rather than orphaned); one the script does not handle itself
+prints `PROGRAM: interrupted` and exits with status 130.
 """
 
 import gc
@@ -35,6 +36,8 @@ def _parse_flags(argv):
 def run(main):
     """Runs `main` as app.run does; flag errors and app.UsageError become one line."""
     def guarded(argv):
+        for signum in (signal.SIGINT, signal.SIGTERM):  # both stop the run, never dropped
+            signal.signal(signum, stop_as_ctrl_c)
         try:
             return main(argv)
         except app.UsageError as e:

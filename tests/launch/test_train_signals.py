@@ -160,3 +160,36 @@ def test_ctrl_c_during_the_teacher_search_keeps_its_trials_and_leaves_no_worker(
     kept = int(last.split("search's ")[1].split()[0])
     assert kept >= 2 and kept == sum(1 for line in open(trials) if line.endswith("\n"))
     assert not _group_alive(process.pid), "a worker of the search outlived the run"
+
+
+@pytest.mark.heavy
+def test_sigterm_stops_the_experiment_during_a_teacher_search_and_leaves_no_worker(tmp_path):
+    # SIGTERM reaches the main process only: its search workers must go with it.
+    runs, out = tmp_path / "runs", tmp_path / "out"
+    command = [sys.executable, os.path.join(ROOT, "launch", "experiment.py"), "--objects=apple",
+               "--action_spaces=joints", "--seeds=0", "--num_actors=2", f"--workdir={runs}",
+               f"--out={out}"]
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        trials = runs / "apple_joints_seed0" / "teacher_trials.jsonl"
+        deadline = time.time() + 300
+        while time.time() < deadline and process.poll() is None:
+            if trials.exists() and sum(1 for _ in open(trials)) >= 2:
+                break  # the search's workers are scoring plans
+            time.sleep(0.2)
+        assert process.poll() is None, process.communicate()[1]
+        process.send_signal(signal.SIGTERM)
+        _, stderr = process.communicate(timeout=120)
+        deadline = time.time() + 30
+        while _group_alive(process.pid) and time.time() < deadline:
+            time.sleep(0.2)
+        assert process.returncode == 130, stderr
+        assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+        last = stderr.replace("\r", "\n").strip().splitlines()[-1]
+        assert last.startswith("stopped: 0 of 1 runs finished") and "Resume with: " in last
+        assert not _group_alive(process.pid), "a worker of the search outlived the experiment"
+        assert not out.exists()  # no table of an unfinished experiment
+    finally:
+        if _group_alive(process.pid):  # a failed check leaves nothing running either
+            os.killpg(process.pid, signal.SIGKILL)
