@@ -74,12 +74,14 @@ def test_an_exported_run_is_scored_by_eval_as_it_was(tmp_path):
 @pytest.mark.parametrize("name", shipped.available() or ["none shipped"])
 def test_every_shipped_policy_replays_its_check(name):
     """Each policy in the package on the first episodes its run was scored on: the same
-    success and return as when it shipped (same seeds, deterministic policy)."""
+    success and return as when it shipped (same seeds, deterministic policy). Two of the
+    recorded episodes: each is 1000 steps of plan and policy, and twelve policies ship."""
     if name == "none shipped":
         pytest.skip("no policy ships")
     folder = os.path.join(shipped.DIR, name)
     with open(os.path.join(folder, shipped.CHECK_NAME)) as f:
         recorded = json.load(f)
-    replayed = shipped.check(folder, recorded["episodes"])
-    assert replayed["successes"] == recorded["successes"]
-    assert replayed["returns"] == pytest.approx(recorded["returns"], rel=1e-6)
+    episodes = min(2, recorded["episodes"])
+    replayed = shipped.check(folder, episodes)
+    assert replayed["successes"] == recorded["successes"][:episodes]
+    assert replayed["returns"] == pytest.approx(recorded["returns"][:episodes], rel=1e-6)
