@@ -27,27 +27,48 @@ def _group_alive(pgid) -> bool:
     return True
 
 
+def _wait_for_trials(process, trials, count=2):
+    """Waits until the file `trials` (a search's journal, a progress log) holds `count`
+    lines: the run's workers are busy."""
+    deadline = time.time() + 300
+    while time.time() < deadline and process.poll() is None:
+        if os.path.exists(trials) and sum(1 for _ in open(trials)) >= count:
+            return
+        time.sleep(0.2)
+    assert process.poll() is None, process.communicate()[1]
+
+
+def _stop(process, signum, whole_group: bool):
+    """Sends `signum` (to the process group, as a terminal's Ctrl-C, or to the main
+    process only, as `kill`); returns the exit code and stderr once the group is gone."""
+    if whole_group:
+        os.killpg(process.pid, signum)
+    else:
+        process.send_signal(signum)
+    _, stderr = process.communicate(timeout=120)
+    deadline = time.time() + 30
+    while _group_alive(process.pid) and time.time() < deadline:
+        time.sleep(0.2)
+    return process.returncode, stderr
+
+
+def _last_clean_line(returncode, stderr) -> str:
+    """The last stderr line of a cleanly stopped run (status 130, no traceback)."""
+    assert returncode == 130, stderr
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    return stderr.replace("\r", "\n").strip().splitlines()[-1]
+
+
 def _interrupt(workdir, signum):
     process = subprocess.Popen(
         _command(workdir), cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, start_new_session=True,  # its own group, as a terminal's job is
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    progress = os.path.join(workdir, "progress.csv")
-    deadline = time.time() + 300
-    while time.time() < deadline and process.poll() is None:
-        if os.path.exists(progress) and sum(1 for _ in open(progress)) >= 3:
-            break  # NPG runs: its actor processes are up
-        time.sleep(0.2)
-    assert process.poll() is None, process.communicate()[1]
-    if signum == signal.SIGINT:
-        os.killpg(process.pid, signum)  # Ctrl-C reaches the whole process group
-    else:
-        process.send_signal(signum)  # SIGTERM reaches the main process only
-    _, stderr = process.communicate(timeout=120)
-    deadline = time.time() + 30
-    while _group_alive(process.pid) and time.time() < deadline:
-        time.sleep(0.2)
-    return process.returncode, stderr, _group_alive(process.pid)
+    # Three lines of progress.csv (a header, two iterations): its actor processes are up.
+    _wait_for_trials(process, os.path.join(workdir, "progress.csv"), count=3)
+    # Ctrl-C reaches the whole process group; SIGTERM the main process only.
+    returncode, stderr = _stop(process, signum, whole_group=signum == signal.SIGINT)
+    return returncode, stderr, _group_alive(process.pid)
 
 
 @pytest.mark.heavy
@@ -57,9 +78,7 @@ def _interrupt(workdir, signum):
 def test_a_signal_stops_training_cleanly_and_the_command_resumes(tmp_path, signum):
     workdir = str(tmp_path / "run")
     returncode, stderr, left = _interrupt(workdir, signum)
-    assert returncode == 130, stderr
-    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
-    last = stderr.replace("\r", "\n").strip().splitlines()[-1]
+    last = _last_clean_line(returncode, stderr)
     assert last.startswith("stopped: the checkpoint at iteration ") and "Resume with: " in last
     assert not left, "a process of the run outlived it"
     if signum == signal.SIGTERM:
@@ -142,20 +161,8 @@ def test_ctrl_c_during_the_teacher_search_keeps_its_trials_and_leaves_no_worker(
         text=True, start_new_session=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     trials = os.path.join(workdir, "teacher_trials.jsonl")
-    deadline = time.time() + 300
-    while time.time() < deadline and process.poll() is None:
-        if os.path.exists(trials) and sum(1 for _ in open(trials)) >= 2:
-            break  # the search's workers are scoring plans
-        time.sleep(0.2)
-    assert process.poll() is None, process.communicate()[1]
-    os.killpg(process.pid, signal.SIGINT)
-    _, stderr = process.communicate(timeout=120)
-    deadline = time.time() + 30
-    while _group_alive(process.pid) and time.time() < deadline:
-        time.sleep(0.2)
-    assert process.returncode == 130, stderr
-    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
-    last = stderr.replace("\r", "\n").strip().splitlines()[-1]
+    _wait_for_trials(process, trials)
+    last = _last_clean_line(*_stop(process, signal.SIGINT, whole_group=True))
     assert last.startswith("stopped: the teacher search's ") and "Resume with: " in last
     kept = int(last.split("search's ")[1].split()[0])
     assert kept >= 2 and kept == sum(1 for line in open(trials) if line.endswith("\n"))
@@ -172,21 +179,8 @@ def test_sigterm_stops_the_experiment_during_a_teacher_search_and_leaves_no_work
     process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        trials = runs / "apple_joints_seed0" / "teacher_trials.jsonl"
-        deadline = time.time() + 300
-        while time.time() < deadline and process.poll() is None:
-            if trials.exists() and sum(1 for _ in open(trials)) >= 2:
-                break  # the search's workers are scoring plans
-            time.sleep(0.2)
-        assert process.poll() is None, process.communicate()[1]
-        process.send_signal(signal.SIGTERM)
-        _, stderr = process.communicate(timeout=120)
-        deadline = time.time() + 30
-        while _group_alive(process.pid) and time.time() < deadline:
-            time.sleep(0.2)
-        assert process.returncode == 130, stderr
-        assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
-        last = stderr.replace("\r", "\n").strip().splitlines()[-1]
+        _wait_for_trials(process, runs / "apple_joints_seed0" / "teacher_trials.jsonl")
+        last = _last_clean_line(*_stop(process, signal.SIGTERM, whole_group=False))
         assert last.startswith("stopped: 0 of 1 runs finished") and "Resume with: " in last
         assert not _group_alive(process.pid), "a worker of the search outlived the experiment"
         assert not out.exists()  # no table of an unfinished experiment
