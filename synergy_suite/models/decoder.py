@@ -53,6 +53,8 @@ class SynergyDecoder:
         self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32))
                        for w, b in layers]
         self._dense = [portable.Dense(w, b) for w, b in self.layers]
+        # One buffer per hidden layer for the rollout's one latent per step.
+        self._hidden = [np.empty(d.shape[1]) for d in self._dense[:-1]]
         self._eigengrasps = portable.Dense(pca_components, pca_mean)
         self.z_low, self.z_high = np.asarray(z_low, np.float64), np.asarray(z_high, np.float64)
         self.joint_mean = np.asarray(joint_mean, np.float64)
@@ -69,6 +71,14 @@ class SynergyDecoder:
     def joint_angles(self, z) -> np.ndarray:
         """R(z) for one latent (z_dim,) or a batch (B, z_dim)."""
         x = np.asarray(z, np.float64)
+        if x.shape == (self.z_dim,):  # the rollout's case: no allocation but the result
+            x = np.ascontiguousarray(x)
+            for dense, buffer in zip(self._dense, self._hidden):
+                x = np.maximum(dense.into(buffer, x), 0.0, out=buffer)
+            out = self._dense[-1].into(np.empty(len(self.joint_mean)), x)
+            out *= self.joint_std
+            out += self.joint_mean
+            return out
         for dense in self._dense[:-1]:
             x = np.maximum(dense(x), 0.0)
         return self._dense[-1](x) * self.joint_std + self.joint_mean

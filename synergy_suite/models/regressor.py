@@ -1,8 +1,8 @@
 """The deep regressor R(z) -> 22 finger joint angles (paper, section 2.3.2).
 
-Four fully connected layers of 256 with batch norm and ReLU, a linear output,
-trained with MSE (Adam 3e-4 in the paper) on encoder codes of the haptic-map
-dataset with the encoder frozen.
+Fully connected layers with batch norm and ReLU (the paper: four of 256; the
+widths are the training config's), a linear output, trained with MSE (Adam 3e-4
+in the paper) on encoder codes of the haptic-map dataset with the encoder frozen.
 """
 
 from typing import Sequence
@@ -11,10 +11,11 @@ import flax.linen as nn
 import numpy as np
 
 NUM_FINGER_JOINTS = 22
+PAPER_HIDDEN = (256, 256, 256, 256)  # also what a bundle that does not say was built with
 
 
 class JointRegressor(nn.Module):
-    hidden: Sequence[int] = (256, 256, 256, 256)
+    hidden: Sequence[int] = PAPER_HIDDEN
     num_joints: int = NUM_FINGER_JOINTS
 
     @nn.compact
@@ -23,6 +24,13 @@ class JointRegressor(nn.Module):
         for width in self.hidden:
             x = nn.relu(nn.BatchNorm(use_running_average=not train)(nn.Dense(width)(x)))
         return nn.Dense(self.num_joints)(x)
+
+
+def hidden_of(variables) -> tuple:
+    """The hidden widths of trained JointRegressor variables (all but the output layer)."""
+    params = variables["params"]
+    dense = sorted((k for k in params if k.startswith("Dense_")), key=lambda k: int(k[6:]))
+    return tuple(int(params[k]["kernel"].shape[1]) for k in dense[:-1])
 
 
 def per_joint_error_percent(predicted, actual, joint_ranges) -> np.ndarray:

@@ -4,7 +4,8 @@ On disk a bundle is a directory of flax-serialized variables (`encoder.msgpack`,
 `field.msgpack`, `regressor.msgpack`) and `synergy.json` with the format
 version, object, latent size, joint order, point normalization, the latent
 range seen on the training data (the synergy action space scales the policy's
-[-1, 1] to it) and the joint-angle normalization of the regressor's output.
+[-1, 1] to it), the joint-angle normalization of the regressor's output and its
+hidden widths (a bundle without them has the paper's four of 256).
 `load` checks all of it and fails with a `SynergyError` that names the file.
 The shipped defaults store encoder and field as float16 to keep them small;
 everything loads as float32.
@@ -56,7 +57,8 @@ class SynergyBundle:
 
     def joint_angles(self, z) -> np.ndarray:
         """(B, z_dim) latents -> (B, 22) finger joint angles (rad), R(z)."""
-        out = regressor.JointRegressor().apply(self.regressor, jnp.asarray(z, jnp.float32))
+        model = regressor.JointRegressor(hidden=regressor.hidden_of(self.regressor))
+        out = model.apply(self.regressor, jnp.asarray(z, jnp.float32))
         return np.asarray(out) * self.joint_std + self.joint_mean
 
     def reconstruct(self, z, num_points: int, key,
@@ -92,6 +94,7 @@ def save(directory, bundle: SynergyBundle, compact: bool = False) -> pathlib.Pat
                 z_low=np.asarray(bundle.z_low).tolist(), z_high=np.asarray(bundle.z_high).tolist(),
                 joint_mean=np.asarray(bundle.joint_mean).tolist(),
                 joint_std=np.asarray(bundle.joint_std).tolist(),
+                regressor_hidden=list(regressor.hidden_of(bundle.regressor)),
                 compact=compact, info=bundle.info)
     fileio.atomic_write(directory / "synergy.json", json.dumps(meta, indent=1).encode())
     return directory
@@ -107,12 +110,12 @@ def policy_decoder(bundle: SynergyBundle) -> decoder.SynergyDecoder:
         bundle.eigengrasps.components, bundle.eigengrasp_low, bundle.eigengrasp_high)
 
 
-def _templates(z_dim: int):
+def _templates(z_dim: int, hidden=regressor.PAPER_HIDDEN):
     """Variable trees of the right structure, to deserialize into."""
     key = jax.random.PRNGKey(0)
     encoder = pointnet.PointNetEncoder(z_dim).init(key, jnp.zeros((1, 8, 3)))
     field = cnf.VectorField().init(key, jnp.zeros((8, 3)), 0.0, jnp.zeros(z_dim))
-    reg = regressor.JointRegressor().init(key, jnp.zeros((1, z_dim)))
+    reg = regressor.JointRegressor(hidden=tuple(hidden)).init(key, jnp.zeros((1, z_dim)))
     return dict(encoder=encoder, field=field, regressor=reg)
 
 
@@ -137,7 +140,12 @@ def load(directory, object_name: Optional[str] = None) -> SynergyBundle:
         raise SynergyError(f"{meta_path}: built for {meta['object_name']!r}, "
                            f"not {object_name!r}")
     z_dim = int(meta["z_dim"])
-    templates = _templates(z_dim)
+    hidden = meta.get("regressor_hidden", list(regressor.PAPER_HIDDEN))
+    if not (isinstance(hidden, list) and hidden
+            and all(isinstance(w, int) and w > 0 for w in hidden)):
+        raise SynergyError(f"{meta_path}: regressor_hidden must be a list of positive "
+                           f"widths, got {hidden!r}")
+    templates = _templates(z_dim, hidden)
     parts = {}
     for part in _PARTS:
         path = directory / f"{part}.msgpack"

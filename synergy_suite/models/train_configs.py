@@ -50,3 +50,11 @@ class RegressorTrainConfig:
     batch_size: int = 256
     learning_rate: float = 3e-4  # the paper's
     seed: int = 0
+    # Four hidden layers as the paper's, 64 wide where it has 256: the policy decodes
+    # R(z) every step in NumPy, and 256-wide layers made that a third of an env step
+    # (their 1.5 MB of weights leave the cache) for no gain in the held-out error.
+    hidden: tuple = (64, 64, 64, 64)
+
+    def __post_init__(self):
+        if not self.hidden or any(int(w) < 1 for w in self.hidden):
+            raise ValueError(f"regressor hidden widths must be positive, got {self.hidden}")

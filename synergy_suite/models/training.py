@@ -203,7 +203,7 @@ def train_regressor(z: np.ndarray, targets: np.ndarray, config: RegressorTrainCo
     if len(z) != len(targets) or z.ndim != 2 or targets.ndim != 2:
         raise ValueError(f"need (n, z_dim) latents and (n, joints) targets, got {z.shape} "
                          f"and {targets.shape}")
-    model = regressor.JointRegressor(num_joints=targets.shape[1])
+    model = regressor.JointRegressor(hidden=tuple(config.hidden), num_joints=targets.shape[1])
     variables = model.init(jax.random.PRNGKey(config.seed), jnp.zeros((2, z.shape[1])))
     optimizer = optax.adam(config.learning_rate)
     opt_state = optimizer.init(variables["params"])
@@ -230,5 +230,5 @@ def train_regressor(z: np.ndarray, targets: np.ndarray, config: RegressorTrainCo
 
 
 def predict(variables, z, num_joints: int = regressor.NUM_FINGER_JOINTS) -> np.ndarray:
-    model = regressor.JointRegressor(num_joints=num_joints)
+    model = regressor.JointRegressor(hidden=regressor.hidden_of(variables), num_joints=num_joints)
     return np.asarray(model.apply(variables, jnp.asarray(z, jnp.float32)))

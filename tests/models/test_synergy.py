@@ -10,9 +10,9 @@ from synergy_suite.models import decoder, pca, synergy
 from synergy_suite.tasks import objects
 
 
-def _bundle(z_dim=4, seed=0):
+def _bundle(z_dim=4, seed=0, hidden=(256, 256, 256, 256)):
     rng = np.random.default_rng(seed)
-    templates = synergy._templates(z_dim)
+    templates = synergy._templates(z_dim, hidden)
     # Random (not initial) parameters and batch statistics, so folding is exercised.
     perturb = lambda tree: jax.tree_util.tree_map(
         lambda x: np.asarray(x) + rng.normal(0, 0.1, np.shape(x)).astype(np.float32), tree)
@@ -42,6 +42,27 @@ def test_round_trip_gives_identical_outputs(tmp_path):
                                   loaded.reconstruct(z[0], 32, key))
 
 
+def test_a_bundle_keeps_its_regressor_widths(tmp_path):
+    bundle = _bundle(hidden=(64, 32))
+    synergy.save(tmp_path / "b", bundle)
+    meta = json.loads((tmp_path / "b" / "synergy.json").read_text())
+    assert meta["regressor_hidden"] == [64, 32]
+    loaded = synergy.load(tmp_path / "b")
+    z = np.random.default_rng(2).normal(size=(3, 4))
+    np.testing.assert_array_equal(bundle.joint_angles(z), loaded.joint_angles(z))
+    np.testing.assert_allclose(decoder.load_decoder(tmp_path / "b").joint_angles(z),
+                               bundle.joint_angles(z), atol=2e-5)
+    # A bundle that does not say was built with the paper's widths: these do not fit.
+    del meta["regressor_hidden"]
+    (tmp_path / "b" / "synergy.json").write_text(json.dumps(meta))
+    with pytest.raises(synergy.SynergyError, match="regressor.msgpack"):
+        synergy.load(tmp_path / "b")
+    meta["regressor_hidden"] = [64, 0]
+    (tmp_path / "b" / "synergy.json").write_text(json.dumps(meta))
+    with pytest.raises(synergy.SynergyError, match="regressor_hidden must be"):
+        synergy.load(tmp_path / "b")
+
+
 def test_numpy_decoder_reproduces_the_regressor(tmp_path):
     bundle = _bundle()
     synergy.save(tmp_path / "b", bundle)
@@ -49,6 +70,9 @@ def test_numpy_decoder_reproduces_the_regressor(tmp_path):
     z = np.random.default_rng(3).uniform(-1, 2, (16, 4))
     np.testing.assert_allclose(numpy_decoder.joint_angles(z), bundle.joint_angles(z),
                                atol=2e-5)
+    # The rollout's one latent at a time (its own buffers) gives the batch's bits.
+    np.testing.assert_array_equal(np.array([numpy_decoder.joint_angles(zi) for zi in z]),
+                                  numpy_decoder.joint_angles(z))
     c = np.random.default_rng(4).uniform(-1, 1, 4)
     np.testing.assert_allclose(numpy_decoder.eigengrasp_angles(c),
                                bundle.eigengrasps.decode(c))

@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from synergy_suite.models import cnf, training
+from synergy_suite.models import cnf, regressor, training
 
 
 def _toy_clouds(n=6, points=128, seed=0):
@@ -75,6 +75,7 @@ def test_regressor_fits_a_small_synthetic_mapping():
     assert losses[-1] < 0.1 * losses[0]
     predicted = training.predict(variables, z)
     assert np.mean((predicted - targets) ** 2) < 0.05
+    assert regressor.hidden_of(variables) == training.RegressorTrainConfig().hidden
 
 
 def test_bad_training_inputs_are_rejected():
@@ -85,3 +86,5 @@ def test_bad_training_inputs_are_rejected():
     with pytest.raises(ValueError, match="latents"):
         training.train_regressor(np.zeros((4, 4)), np.zeros((5, 22)),
                                  training.RegressorTrainConfig(iterations=1))
+    with pytest.raises(ValueError, match="hidden widths must be positive"):
+        training.RegressorTrainConfig(hidden=(64, 0))
