@@ -43,6 +43,8 @@ _BATCH = flags.DEFINE_integer("batch_clouds", 8, "Clouds per CNF iteration.")
 _FIELD_POINTS = flags.DEFINE_integer("field_points", 512, "Points per cloud in the objective.")
 _LR = flags.DEFINE_float("learning_rate", 1e-3, "Peak CNF learning rate.")
 _REG_ITERATIONS = flags.DEFINE_integer("regressor_iterations", 3000, "Regressor steps.")
+_REG_HIDDEN = flags.DEFINE_list("regressor_hidden", ["64", "64", "64", "64"], "R(z)'s hidden "
+                                "layer widths (the paper's: 256,256,256,256).")
 _EVAL_CLOUDS = flags.DEFINE_integer("eval_clouds", 8, "Test clouds per evaluation.")
 _EVAL_POINTS = flags.DEFINE_integer("eval_points", 1024, "Points per cloud for CD/EMD.")
 _REG_TARGET = flags.DEFINE_enum(
@@ -53,6 +55,13 @@ _REG_TARGET = flags.DEFINE_enum(
 _SEED = flags.DEFINE_integer("seed", 0, "Seed.")
 _EXPORT = flags.DEFINE_bool("export_pretrained", False, "Copy the z=4 bundles into "
                             "synergy_suite/models/pretrained/.")
+
+
+def _widths(values) -> tuple:
+    try:
+        return tuple(int(w) for w in values)
+    except ValueError:
+        raise ValueError(f"--regressor_hidden must be integers, got {','.join(values)}") from None
 
 
 def config_from_flags() -> build.BuildConfig:
@@ -74,6 +83,9 @@ def config_from_flags() -> build.BuildConfig:
             learning_rate=_LR.value, seed=_SEED.value)
         z_dims = tuple(int(z) for z in _Z_DIMS.value)
         regressor_z = tuple(int(z) for z in _REGRESSOR_Z.value)
+        regressor_config = training.RegressorTrainConfig(
+            iterations=_REG_ITERATIONS.value, seed=_SEED.value,
+            hidden=_widths(_REG_HIDDEN.value))
     except ValueError as e:
         raise app.UsageError(str(e))
     if not set(regressor_z) <= set(z_dims):
@@ -86,8 +98,7 @@ def config_from_flags() -> build.BuildConfig:
                                      f"--out={_DATA.value} first")
     return build.BuildConfig(
         data_dir=_DATA.value, workdir=_WORKDIR.value, objects=names, z_dims=z_dims,
-        cnf=cnf_config, regressor=training.RegressorTrainConfig(
-            iterations=_REG_ITERATIONS.value, seed=_SEED.value),
+        cnf=cnf_config, regressor=regressor_config,
         regressor_z_dims=regressor_z, eval_clouds=_EVAL_CLOUDS.value,
         eval_points=_EVAL_POINTS.value, regressor_target=_REG_TARGET.value,
         curve_every=_CURVE_EVERY.value)

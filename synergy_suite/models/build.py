@@ -173,6 +173,7 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
                                        grasp_set_back_chosen_by="pilot"))
     synergy.save(folder / "bundle", bundle)
     row = dict(object=object_name, z_dim=z_dim, target=config.regressor_target,
+               hidden=list(config.regressor.hidden),
                per_joint_error_percent=errors.tolist(),
                worst_joint=adroit.FINGER_JOINTS[int(np.argmax(errors))],
                worst_error_percent=float(errors.max()), mse=mse,
@@ -200,6 +201,11 @@ def _check_target(row, config: BuildConfig, folder):
     if found != config.regressor_target:
         raise WorkdirMismatch(f"{folder}: its regressor learned {found}, this build asks for "
                          f"{config.regressor_target}; use another workdir")
+    widths = tuple(row.get("hidden", regressor.PAPER_HIDDEN))  # rows before the choice
+    if widths != tuple(config.regressor.hidden):
+        raise WorkdirMismatch(f"{folder}: its regressor has hidden widths {list(widths)}, "
+                              f"this build asks for {list(config.regressor.hidden)}; use "
+                              "another workdir or delete its regressor.json")
 
 
 def build_object(config: BuildConfig, object_name: str, progress=True) -> Dict[str, list]:

@@ -88,6 +88,12 @@ def test_build_synergy_can_regress_the_finger_commands(data_dir, tmp_path):
     again = _run("build_synergy.py", f"--workdir={tmp_path}", *args)
     assert again.returncode != 0 and "learned finger_commands" in again.stderr
     assert "Traceback" not in again.stderr
+    # Nor its regressor's widths (the default's are in the bundle).
+    meta = json.loads((tmp_path / "apple" / "z4" / "bundle" / "synergy.json").read_text())
+    assert meta["regressor_hidden"] == [64, 64, 64, 64]
+    wider = _run("build_synergy.py", f"--workdir={tmp_path}", *args,
+                 "--regressor_target=finger_commands", "--regressor_hidden=256,256,256,256")
+    assert wider.returncode != 0 and "hidden widths [64, 64, 64, 64]" in wider.stderr
 
 
 def test_build_synergy_needs_the_datasets(tmp_path):
