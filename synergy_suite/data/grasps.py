@@ -10,9 +10,9 @@ One attempt (deterministic for its seed):
 3. the fingers close along one coupled, human-like motion (each finger's joints
    flex together; the thumb opposes), each finger stopping once its touch
    sensors report contact, plus a squeeze; a random share of attempts closes
-   only index, middle and thumb, the others tucked in (precision). The closing itself holds nothing
-   random: what varies a pose is where the hand meets the object, which its
-   contact map shows, so R(z) can recover the pose from the map;
+   only index, middle and thumb, the others tucked in (precision). The closing
+   holds nothing random: what varies a pose is where the hand meets the object,
+   which its contact map shows, so R(z) can recover the pose from the map;
 4. the arm lifts, holds and shakes; the grasp is kept only if the object stays
    lifted and in the hand.
 A kept grasp records its pre-shape (the 22 finger commands of the closing
