@@ -5,6 +5,7 @@ For each action space on one task, in one run: the mean time of
 whole `env.step` with random actions, and their ratio (target: < 10 %).
 
     python benchmarks/action_decoding.py --out=results/action_decoding.md
+    python benchmarks/action_decoding.py --synergy_dir=out/synergy/apple/z4/bundle
 """
 
 import time
@@ -20,10 +21,14 @@ _TASK = flags.DEFINE_string("task", "relocate_apple", "Task.")
 _STEPS = flags.DEFINE_integer("steps", 2000, "Control steps per measurement.")
 _REPEATS = flags.DEFINE_integer("repeats", 3, "Measurements per space (best is kept).")
 _OUT = flags.DEFINE_string("out", None, "Also write the report to this markdown file.")
+_SYNERGY_DIR = flags.DEFINE_string("synergy_dir", None, "A synergy bundle (or a folder of "
+                                   "<object>_z4 bundles) to decode; default: the shipped one.")
 
 
 def measure(space: str, steps: int, repeats: int):
-    env = tasks.load(_TASK.value, seed=0, action_space=space, time_limit=10 ** 6)
+    kwargs = {} if _SYNERGY_DIR.value is None or space == "joints" else dict(
+        synergy_dir=_SYNERGY_DIR.value)
+    env = tasks.load(_TASK.value, seed=0, action_space=space, time_limit=10 ** 6, **kwargs)
     env.reset()
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (steps,) + env.action_spec().shape)
@@ -44,7 +49,8 @@ def main(argv):
     del argv
     from synergy_suite import versions
     lines = [f"Action decoding vs environment step on {_TASK.value} "
-             f"({_STEPS.value} random actions, best of {_REPEATS.value}); "
+             f"({_STEPS.value} random actions, best of {_REPEATS.value}; bundle: "
+             f"{_SYNERGY_DIR.value or 'shipped'}); "
              f"{versions.describe()}:", "",
              "| action space | decode (us) | env step (us) | decode / step |",
              "|---|---|---|---|"]

@@ -71,17 +71,22 @@ class SynergyDecoder:
     def joint_angles(self, z) -> np.ndarray:
         """R(z) for one latent (z_dim,) or a batch (B, z_dim)."""
         x = np.asarray(z, np.float64)
-        if x.shape == (self.z_dim,):  # the rollout's case: no allocation but the result
-            x = np.ascontiguousarray(x)
-            for dense, buffer in zip(self._dense, self._hidden):
-                x = np.maximum(dense.into(buffer, x), 0.0, out=buffer)
-            out = self._dense[-1].into(np.empty(len(self.joint_mean)), x)
-            out *= self.joint_std
-            out += self.joint_mean
-            return out
+        if x.shape == (self.z_dim,):
+            return self.joint_angles_of_one(np.ascontiguousarray(x))
         for dense in self._dense[:-1]:
             x = np.maximum(dense(x), 0.0)
         return self._dense[-1](x) * self.joint_std + self.joint_mean
+
+    def joint_angles_of_one(self, z: np.ndarray) -> np.ndarray:
+        """R(z) for one contiguous float64 latent (z_dim,), unchecked: the rollout's
+        case, every step, with no allocation but the result."""
+        x = z
+        for dense, buffer in zip(self._dense, self._hidden):
+            x = np.maximum(dense.into(buffer, x), 0.0, out=buffer)
+        out = self._dense[-1].into(np.empty(len(self.joint_mean)), x)
+        out *= self.joint_std
+        out += self.joint_mean
+        return out
 
     def eigengrasp_angles(self, coefficients) -> np.ndarray:
         return self._eigengrasps(coefficients)

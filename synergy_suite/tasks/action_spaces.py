@@ -119,10 +119,13 @@ class _SynergyBase(ActionSpace):
         directory = (decoder_lib.default_bundle_dir(object_name) if synergy_dir is None
                      else _bundle_in(synergy_dir, object_name))
         self.decoder = decoder_lib.load_decoder(directory, object_name)
+        self._z_span = self.decoder.z_high - self.decoder.z_low
         self.bundle_dir = directory
         super().__init__(control_ranges, actuator_names)
         self._finger_low = self._low[ARM_AND_WRIST:]
         self._finger_high = self._high[ARM_AND_WRIST:]
+        self._arm_mid = self._mid[:ARM_AND_WRIST].copy()
+        self._arm_half_range = self._half_range[:ARM_AND_WRIST].copy()
         self._open = np.clip(0.0, self._finger_low, self._finger_high)  # DAPG's open hand
 
     synergy_size: int
@@ -154,12 +157,12 @@ class _SynergyBase(ActionSpace):
 
     def to_control(self, action):
         k = self.synergy_size
-        arm = action[k:]
         control = np.empty(len(self._low))
-        control[:ARM_AND_WRIST] = self._mid[:ARM_AND_WRIST] + _clip(
-            arm, -1.0, 1.0) * self._half_range[:ARM_AND_WRIST]
-        control[ARM_AND_WRIST:] = _clip(self._fingers(action[:k]), self._finger_low,
-                                        self._finger_high)
+        arm = _clip(action[k:], -1.0, 1.0)
+        arm *= self._arm_half_range
+        np.add(self._arm_mid, arm, out=control[:ARM_AND_WRIST])
+        _clip(self._fingers(action[:k]), self._finger_low, self._finger_high,
+              out=control[ARM_AND_WRIST:])
         return control
 
 
@@ -183,10 +186,16 @@ class SynergyActionSpace(_SynergyBase):
         return self.decoder.z_dim
 
     def _latent(self, a):
-        return _scale(a, self.decoder.z_low, self.decoder.z_high)
+        """_scale into the latent box, in place on one fresh array (the same sums)."""
+        z = _clip(a, -1.0, 1.0)
+        z += 1.0
+        z *= 0.5
+        z *= self._z_span
+        z += self.decoder.z_low
+        return z
 
     def _fingers(self, synergy_action):
-        return self.decoder.joint_angles(self._latent(synergy_action))
+        return self.decoder.joint_angles_of_one(self._latent(synergy_action))
 
 
 GRIP_SQUEEZE = 1.5  # rad past the grasp pose at grip +1: the grasp synthesizer's squeeze
@@ -208,8 +217,8 @@ class SynergyGripActionSpace(SynergyActionSpace):
         return self.decoder.z_dim + 1
 
     def _fingers(self, synergy_action):
-        grip = float(_clip(synergy_action[-1], -1.0, 1.0))
-        grasp = self.decoder.joint_angles(self._latent(synergy_action[:-1]))
+        grip = min(max(float(synergy_action[-1]), -1.0), 1.0)
+        grasp = self.decoder.joint_angles_of_one(self._latent(synergy_action[:-1]))
         away = grasp - self._open
         if grip <= 0.0:
             return self._open + (1.0 + grip) * away
