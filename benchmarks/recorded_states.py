@@ -31,6 +31,9 @@ class Records:
     controls: np.ndarray  # (steps, nu)
     contacts: float  # mean contacts per control step while recording
     env_seconds: float  # spent in env.step while recording (resets and policy excluded)
+    actions: tuple = ()  # per episode, (steps, action size): what env_alone_seconds replays
+    ends: tuple = ()  # per episode, the state after its last step
+    seed: int = 0
 
     def __len__(self):
         return len(self.states)
@@ -44,14 +47,16 @@ def record(env, episodes: int, policy: str = "scripted", seed: int = 0) -> Recor
     spec = env.action_spec()
     rng = np.random.RandomState(seed)
     env.random_state.seed(seed)
-    states, controls, contacts, env_seconds = [], [], [], 0.0
+    states, controls, contacts, env_seconds, actions, ends = [], [], [], 0.0, [], []
     for _ in range(episodes):
         timestep = env.reset()
         act = (plans.ScriptedRelocatePolicy(env, TEACHER_PLAN)
                if policy == "scripted" else
                lambda _: rng.uniform(spec.minimum, spec.maximum, spec.shape))
+        actions.append([])
         while not timestep.last():
             action = act(timestep)
+            actions[-1].append(np.array(action, np.float64))
             data = env.physics.data.ptr
             state = np.empty(size)
             mujoco.mj_getState(model, data, state, STATE)
@@ -62,8 +67,33 @@ def record(env, episodes: int, policy: str = "scripted", seed: int = 0) -> Recor
             timestep = env.step(action)
             env_seconds += time.perf_counter() - start
             contacts.append(env.physics.data.ptr.ncon)
+        ends.append(np.empty(size))
+        mujoco.mj_getState(model, env.physics.data.ptr, ends[-1], STATE)
     return Records(np.array(states), np.array(controls), float(np.mean(contacts)),
-                   env_seconds)
+                   env_seconds, tuple(np.array(a) for a in actions), tuple(ends), seed)
+
+
+def env_alone_seconds(env, records: Records) -> float:
+    """Seconds of `env.step` over the recorded episodes' actions in a tight loop, as
+    the raw bound is timed: the same resets (same seed), the same states, nothing
+    of the policy's between steps. Why: while recording, the policy's own work
+    (the teacher's inverse kinematics) runs between steps and leaves the caches
+    cold for each env.step, which a bare mj_step loop never sees."""
+    model = env.physics.model.ptr
+    env.random_state.seed(records.seed)
+    elapsed = 0.0
+    state = np.empty(mujoco.mj_stateSize(model, STATE))
+    for actions, end in zip(records.actions, records.ends):
+        env.reset()
+        step = env.step
+        start = time.perf_counter()
+        for action in actions:
+            step(action)
+        elapsed += time.perf_counter() - start
+        mujoco.mj_getState(model, env.physics.data.ptr, state, STATE)
+        if not np.array_equal(state, end):
+            raise RuntimeError("the replayed episode ended elsewhere than the recorded one")
+    return elapsed
 
 
 def replay_seconds(model, records: Records, substeps: int) -> float:

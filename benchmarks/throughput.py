@@ -7,6 +7,9 @@ episode: uniform random actions, and the scripted grasp-and-carry teacher
 cost the most:
 - env: `env.step` of the task in the new default scene (resets and the
   policy's own time excluded), recording every state it passes;
+- env alone: `env.step` over those episodes' actions again, in a tight loop
+  from the same resets (the recorded end states are checked), as the raw
+  bounds are timed: nothing of the policy's runs between steps;
 - new raw: bare `mj_step(model, data, substeps)` of the new scene's compiled
   model over those same states and controls;
 - old raw: the same over the old scene's model (`physics=dapg`, 5 substeps).
@@ -38,12 +41,13 @@ ENV_OVER_RAW = 0.9
 
 
 def measure_task(name, episodes, repeats):
-    """{kind: (env, new raw, old raw)} in control steps/s, best of `repeats` rounds."""
+    """{kind: (env, new raw, old raw, env alone)} in control steps/s, best of `repeats`
+    rounds."""
     env = tasks.load(name, seed=0)
     env.reset()
     new_model, new_substeps = env.physics.model.ptr, rs.substeps_of(env)
     old_model, old_substeps = rs.compiled_model(name, physics="dapg")
-    best = {kind: [np.inf, np.inf, np.inf] for kind in KINDS}
+    best = {kind: [np.inf] * 4 for kind in KINDS}
     steps = {}
     for _ in range(repeats):
         for kind in KINDS:
@@ -51,7 +55,8 @@ def measure_task(name, episodes, repeats):
             steps[kind] = len(records)
             times = (records.env_seconds,
                      rs.replay_seconds(new_model, records, new_substeps),
-                     rs.replay_seconds(old_model, records, old_substeps))
+                     rs.replay_seconds(old_model, records, old_substeps),
+                     rs.env_alone_seconds(env, records))
             best[kind] = [min(b, t) for b, t in zip(best[kind], times)]
     return {kind: tuple(steps[kind] / t for t in best[kind]) for kind in KINDS}
 
@@ -99,25 +104,29 @@ def main(argv):
         lines.append(line)
 
     emit(f"{'task':22s} {'episodes':9s} {'old raw':>8s} {'new raw':>8s} {'new/old':>8s} "
-         f"{'env':>7s} {'env/new raw':>11s}")
+         f"{'env':>7s} {'env/new raw':>11s} {'env alone':>9s} {'alone/new raw':>13s}")
     rates = {}
     for name in _TASKS.value:
         rates[name] = measure_task(name, _EPISODES.value, _REPEATS.value)
         for kind in KINDS:
-            env_rate, new_raw, old_raw = rates[name][kind]
+            env_rate, new_raw, old_raw, alone = rates[name][kind]
             emit(f"{name:22s} {kind:9s} {old_raw:8.0f} {new_raw:8.0f} "
-                 f"{new_raw / old_raw:8.2f} {env_rate:7.0f} {env_rate / new_raw:11.3f}")
+                 f"{new_raw / old_raw:8.2f} {env_rate:7.0f} {env_rate / new_raw:11.3f} "
+                 f"{alone:9.0f} {alone / new_raw:13.3f}")
     emit("(control steps/s; old raw: mj_step x 5 in the dapg scene; new raw: mj_step x 2 in "
-         "the default scene; both on the states env passed through)")
+         "the default scene; both on the states env passed through; env: with the policy "
+         "between steps; env alone: the same actions in a tight loop, as raw is timed)")
     emit()
     for kind in KINDS:
         gains = [rates[n][kind][1] / rates[n][kind][2] for n in rates]
         env_ratios = [rates[n][kind][0] / rates[n][kind][1] for n in rates]
+        alone_ratios = [rates[n][kind][3] / rates[n][kind][1] for n in rates]
         emit(f"{kind:9s} new/old raw: min {min(gains):.2f}, mean {np.mean(gains):.2f} "
              f"(target >= {NEW_OVER_OLD[kind]} on every task: "
              f"{'met' if min(gains) >= NEW_OVER_OLD[kind] else 'MISSED'}); env/new raw: "
-             f"min {min(env_ratios):.3f}, mean {np.mean(env_ratios):.3f} (target >= "
-             f"{ENV_OVER_RAW}: {'met' if min(env_ratios) >= ENV_OVER_RAW else 'MISSED'})")
+             f"min {min(env_ratios):.3f}, mean {np.mean(env_ratios):.3f}; env alone/new raw: "
+             f"min {min(alone_ratios):.3f}, mean {np.mean(alone_ratios):.3f} (target >= "
+             f"{ENV_OVER_RAW}: {'met' if min(alone_ratios) >= ENV_OVER_RAW else 'MISSED'})")
     mean_env = np.mean([rates[n]["random"][0] for n in rates])
     emit(f"synergy_suite mean env steps/s, random actions: {mean_env:.0f}")
     if _GYM.value:

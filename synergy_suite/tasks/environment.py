@@ -10,7 +10,10 @@ composer's default kind (buffer 1, no delay, update every step, no aggregator),
 this environment advances all substeps with the same MuJoCo calls regrouped
 and evaluates each observable once after the last one, which is exactly what
 composer would return: tests compare whole trajectories bit for bit. Anything
-else falls back to composer's own loop.
+else falls back to composer's own loop. A task may also offer
+`fused_observation(physics)`, all its observations in one pass; it is used for
+an episode only if it equals composer's first observation of that episode,
+names, order, dtypes and bits.
 """
 
 import collections
@@ -66,6 +69,7 @@ class BatchedSubstepEnvironment(composer.Environment):
         # Checked per episode: a user may enable observables between episodes.
         timestep = super().reset()
         self._observation_plan = self._make_observation_plan(timestep.observation)
+        self._fused_observation = self._checked_fusion(timestep.observation)
         self._batch_substeps = (
             self._observation_plan is not None and self.substeps_batchable()
             and self._physics.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4)
@@ -95,7 +99,25 @@ class BatchedSubstepEnvironment(composer.Environment):
             return None
         return plan
 
+    def _checked_fusion(self, first_observation):
+        """The task's fused_observation if it reproduces composer's observation, else None."""
+        fused = getattr(self._task, "fused_observation", None)
+        if fused is None or self._observation_plan is None:
+            return None
+        candidate = fused(self._physics)
+        if list(candidate) != list(first_observation):
+            return None
+        for name, value in candidate.items():
+            expected = first_observation[name]
+            if not (isinstance(value, np.ndarray) and value.dtype == expected.dtype
+                    and value.shape == expected.shape
+                    and value.tobytes() == expected.tobytes()):
+                return None
+        return fused
+
     def _observe(self):
+        if self._fused_observation is not None:
+            return self._fused_observation(self._physics)
         return collections.OrderedDict(
             [(name, np.array(fn(), dtype=dtype)) for name, fn, dtype in self._observation_plan])
 

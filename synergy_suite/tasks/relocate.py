@@ -232,6 +232,7 @@ class Relocate(composer.Task):
         self._palm_id = int(physics.bind(self._hand.palm_site).element_id)
         self._target_id = int(physics.bind(self._target).element_id)
         frame = mjcf.get_attachment_frame(self._prop.mjcf_model)
+        self._joint_positions_key = f"{self._hand.mjcf_model.model}/joint_positions"
         self._object_body_id = int(physics.bind(frame).element_id)
         ranges = self._hand.control_ranges(physics)
         self._action_space = action_spaces_lib.make(
@@ -266,6 +267,24 @@ class Relocate(composer.Task):
     def _object_quat(self, physics):
         quat = self._arrays(physics)[2][self._object_body_id].copy()
         return quat if quat[0] >= 0 else -quat  # one sign per rotation
+
+    def fused_observation(self, physics) -> collections.OrderedDict:
+        """The default observables' values in one pass, as composer orders and computes
+        them: each position read once, no per-observable call. The environment uses it
+        only after checking it against composer's own first observation of the
+        episode (any other observable enabled, and it falls back)."""
+        site_xpos, xpos, xquat = self._arrays(physics)
+        palm, target = site_xpos[self._palm_id], site_xpos[self._target_id]
+        obj = xpos[self._object_body_id]
+        quat = xquat[self._object_body_id].copy()
+        observation = collections.OrderedDict(
+            palm_to_object=obj - palm, palm_to_target=target - palm,
+            object_to_target=target - obj,
+            object_orientation=quat if quat[0] >= 0 else -quat)
+        if self._task_observables["time_fraction"].enabled:
+            observation["time_fraction"] = np.array([self.time_fraction])
+        observation[self._joint_positions_key] = np.array(self._hand.joint_positions(physics))
+        return observation
 
     # ---- episode ----------------------------------------------------------------
     def initialize_episode(self, physics, random_state):

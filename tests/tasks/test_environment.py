@@ -42,6 +42,7 @@ def _assert_same(a, b):
         for key in x[3]:
             assert x[3][key].dtype == y[3][key].dtype
             np.testing.assert_array_equal(x[3][key], y[3][key], err_msg=key)
+            assert x[3][key].tobytes() == y[3][key].tobytes(), key  # signed zeros too
         if x[4] is not None:
             np.testing.assert_array_equal(x[4], y[4])
 
@@ -52,6 +53,35 @@ def test_bit_identical_to_composer(name):
     reference = _composer_env(name, 3, time_limit=40)
     _assert_same(_rollout(fast), _rollout(reference))
     assert fast.substeps_batchable() and fast._batch_substeps
+    assert fast._fused_observation is not None  # the task's one-pass observation
+
+
+@pytest.mark.parametrize("enable", ["time_fraction", "goal_achieved"])
+def test_fused_observation_only_where_it_equals_composers(enable):
+    def enabled(env):
+        env.task.task_observables[enable].enabled = True
+        return env
+
+    fast = enabled(tasks.load("relocate_banana", seed=2, time_limit=30))
+    reference = enabled(_composer_env("relocate_banana", 2, time_limit=30))
+    _assert_same(_rollout(fast), _rollout(reference))
+    # The fused pass knows the time fraction, not the goal flag: that falls back.
+    assert (fast._fused_observation is not None) == (enable == "time_fraction")
+    assert enable in fast.reset().observation
+
+
+def test_fused_observations_are_fresh_arrays():
+    env = tasks.load("relocate_apple", seed=0, time_limit=30)
+    env.reset()
+    first = env.step(np.full(30, 0.5)).observation
+    kept = {k: v.copy() for k, v in first.items()}
+    state = env.physics.get_state().copy()
+    for value in env.step(np.full(30, -0.5)).observation.values():
+        value[...] = np.nan  # a caller writing into its observation
+    assert np.isfinite(env.physics.get_state()).all()  # ... writes nothing of physics
+    assert not np.array_equal(env.physics.get_state(), state)
+    for key, value in first.items():  # and stepping on changes no observation kept
+        assert value.tobytes() == kept[key].tobytes(), key
 
 
 def test_falls_back_for_buffered_observables_and_stays_identical():
