@@ -122,6 +122,7 @@ class AdroitHand(composer.Robot):
         self._mjcf_root = mjcf.from_xml_string(xml, assets=assets)
         self._mjcf_root.model = name
         self._ctrl_owner = None
+        self._scratch_model = self._scratch = None
         find = self._mjcf_root.find
         self._joints = tuple(find("joint", j) for j in ALL_JOINTS)
         self._actuators = tuple(find("actuator", a) for a in ACTUATORS)
@@ -153,6 +154,7 @@ class AdroitHand(composer.Robot):
         self._qvel_index = as_slice(joints.dofadr)
         self._ctrl_index = as_slice(physics.bind(self._actuators).element_id)
         self._ctrl_owner = None
+        self._scratch_model = self._scratch = None
 
     def set_control(self, physics, control: np.ndarray):
         """Write the 30 actuator controls (DAPG order) into physics."""
@@ -160,6 +162,17 @@ class AdroitHand(composer.Robot):
         if data is not self._ctrl_owner:  # its ctrl array, kept per MjData
             self._ctrl_owner, self._ctrl = data, data.ctrl
         self._ctrl[self._ctrl_index] = control
+
+    def scratch_copy(self, physics):
+        """A raw MjData of physics's model holding a copy of its state: one per model,
+        kept and overwritten at every call, for kinematics that must leave physics
+        untouched. Why: copying a dm_control Physics (what IK did) costs about 4 ms
+        with its named indexers, mj_copyData into a kept MjData microseconds."""
+        model = physics.model.ptr
+        if self._scratch_model is not model:
+            self._scratch_model, self._scratch = model, mujoco.MjData(model)
+        mujoco.mj_copyData(self._scratch, model, physics.data.ptr)
+        return self._scratch
 
     def go_home(self, physics):
         """DAPG's initial pose: every joint at 0, at rest, held there.

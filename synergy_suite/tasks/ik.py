@@ -8,6 +8,7 @@ what dm_control's lstsq on J^T J gives where J has full rank: (J^T J)^-1 J^T e w
 more constraints than joints, else the minimum-norm J^T (J J^T)^-1 e.
 """
 
+import copy
 import dataclasses
 from typing import Optional, Sequence
 
@@ -52,6 +53,14 @@ def _joint_step(jac: np.ndarray, err: np.ndarray, regularization: float) -> np.n
     return step
 
 
+def joint_dofs(physics, joint_names: Optional[Sequence[str]]) -> np.ndarray:
+    """The dof indices of `joint_names` (None: every dof), in their order."""
+    if joint_names is None:
+        return np.arange(physics.model.nv)
+    return np.asarray(physics.named.model.dof_jntid.axes.row.convert_key_item(
+        list(joint_names)), np.int64).ravel()
+
+
 def qpos_from_site_pose(physics, site_name: str, target_pos=None, target_quat=None,
                         joint_names: Optional[Sequence[str]] = None, tol: float = 1e-14,
                         rot_weight: float = 1.0, regularization_threshold: float = 0.1,
@@ -61,19 +70,28 @@ def qpos_from_site_pose(physics, site_name: str, target_pos=None, target_quat=No
     """dm_control.utils.inverse_kinematics.qpos_from_site_pose's arguments and result."""
     if target_pos is None and target_quat is None:
         raise ValueError("IK needs a target position or a target quaternion")
-    if not inplace:
-        physics = physics.copy(share_model=True)
-    model, data = physics.model.ptr, physics.data.ptr
+    data = physics.data.ptr if inplace else copy.copy(physics.data.ptr)
+    return solve_site(physics.model.ptr, data, physics.model.name2id(site_name, "site"),
+                      joint_dofs(physics, joint_names), target_pos, target_quat, tol=tol,
+                      rot_weight=rot_weight, regularization_threshold=regularization_threshold,
+                      regularization_strength=regularization_strength,
+                      max_update_norm=max_update_norm, progress_thresh=progress_thresh,
+                      max_steps=max_steps, copy_qpos=not inplace)
+
+
+def solve_site(model, data, site_id: int, dofs: np.ndarray, target_pos=None, target_quat=None,
+               tol: float = 1e-14, rot_weight: float = 1.0,
+               regularization_threshold: float = 0.1, regularization_strength: float = 3e-2,
+               max_update_norm: float = 2.0, progress_thresh: float = 20.0,
+               max_steps: int = 100, copy_qpos: bool = True) -> IKResult:
+    """The iteration itself, in place on a raw MjData of `model` (its qpos ends at the
+    solution): what qpos_from_site_pose runs, for callers that hold their own scratch
+    MjData (copying a dm_control Physics costs milliseconds, mj_copyData microseconds)."""
+    if target_pos is None and target_quat is None:
+        raise ValueError("IK needs a target position or a target quaternion")
     mujoco.mj_fwdPosition(model, data)
-    site_id = physics.model.name2id(site_name, "site")
-    site_xpos = physics.named.data.site_xpos[site_name]
-    site_xmat = physics.named.data.site_xmat[site_name]
-    if joint_names is None:
-        dofs = np.arange(physics.model.nv)
-    else:
-        dofs = np.asarray(physics.named.model.dof_jntid.axes.row.convert_key_item(
-            list(joint_names)), np.int64).ravel()
-    nv = physics.model.nv
+    site_xpos, site_xmat = data.site_xpos[site_id], data.site_xmat[site_id]
+    nv = model.nv
     jac_pos, jac_rot = np.zeros((3, nv)), np.zeros((3, nv))
     quat, neg_quat, err_quat = np.empty(4), np.empty(4), np.empty(4)
     err_rot = np.empty(3)
@@ -107,7 +125,7 @@ def qpos_from_site_pose(physics, site_name: str, target_pos=None, target_quat=No
         if step_norm > max_update_norm:
             step *= max_update_norm / step_norm
         update[dofs] = step
-        mujoco.mj_integratePos(physics.model.ptr, physics.data.qpos, update, 1)
+        mujoco.mj_integratePos(model, data.qpos, update, 1)
         mujoco.mj_fwdPosition(model, data)
-    qpos = physics.data.qpos.copy() if not inplace else physics.data.qpos
+    qpos = data.qpos.copy() if copy_qpos else data.qpos
     return IKResult(qpos=qpos, err_norm=err_norm, steps=steps, success=success)

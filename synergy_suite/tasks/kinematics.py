@@ -49,17 +49,22 @@ _POSABLE_JOINTS = adroit.ARM_JOINTS + adroit.WRIST_JOINTS
 
 
 def _posed_copy(physics, hand, joints: Dict[str, float]):
-    """A copy of `physics` with the arm or wrist `joints` (name -> qpos) set."""
+    """The hand's scratch MjData (AdroitHand.scratch_copy) holding physics's state,
+    with the arm or wrist `joints` (name -> qpos) set and mj_forward run."""
     unknown = sorted(set(joints) - set(_POSABLE_JOINTS))
     if unknown:
         raise ValueError(f"joints {unknown} are neither arm nor wrist joints; known: "
                          f"{', '.join(_POSABLE_JOINTS)}")
-    physics = physics.copy(share_model=True)
+    data = hand.scratch_copy(physics)
     adr = physics.bind(hand.joints[:len(_POSABLE_JOINTS)]).qposadr
     for name, value in joints.items():
-        physics.data.qpos[adr[_POSABLE_JOINTS.index(name)]] = value
-    physics.forward()
-    return physics
+        data.qpos[adr[_POSABLE_JOINTS.index(name)]] = value
+    mujoco.mj_forward(physics.model.ptr, data)
+    return data
+
+
+def _palm_id(physics, hand) -> int:
+    return int(physics.bind(hand.palm_site).element_id)
 
 
 def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
@@ -72,13 +77,13 @@ def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
     `target_quat` the palm's orientation is aimed too. Clipped to the joint ranges
     (the IK ignores them; plans aim beyond the arm's reach on purpose).
     """
-    inplace = bool(fixed)  # the IK may then work on this copy instead of its own
-    if fixed:
-        physics = _posed_copy(physics, hand, fixed)
-    result = ik.qpos_from_site_pose(
-        physics, hand.palm_site.full_identifier, target_pos=target,
-        target_quat=target_quat, joint_names=[f"{hand.mjcf_model.model}/{j}" for j in joints],
-        tol=1e-4, max_steps=200, inplace=inplace)
+    data = _posed_copy(physics, hand, fixed) if fixed else hand.scratch_copy(physics)
+    dofs = ik.joint_dofs(physics, [f"{hand.mjcf_model.model}/{j}" for j in joints])
+    if target_quat is None and target is None:
+        raise ValueError("IK needs a target position or a target quaternion")
+    result = ik.solve_site(physics.model.ptr, data, _palm_id(physics, hand), dofs,
+                           target_pos=target, target_quat=target_quat, tol=1e-4,
+                           max_steps=200, copy_qpos=False)
     arm = physics.bind(hand.arm_joints)
     return np.clip(result.qpos[arm.qposadr], arm.range[:, 0], arm.range[:, 1])
 
@@ -86,9 +91,10 @@ def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
 def palm_quaternion(physics, hand, q, wrist: Optional[Dict[str, float]] = None) -> np.ndarray:
     """The palm site's orientation (w, x, y, z) with the arm at `q` and the `wrist`
     joints (name -> qpos; default: as they are); physics untouched."""
-    physics = _posed_copy(physics, hand, {**dict(zip(adroit.ARM_JOINTS, q)), **(wrist or {})})
+    data = _posed_copy(physics, hand, {**dict(zip(adroit.ARM_JOINTS, q)), **(wrist or {})})
     quaternion = np.empty(4)
-    mujoco.mju_mat2Quat(quaternion, np.asarray(physics.bind(hand.palm_site).xmat, np.float64))
+    mujoco.mju_mat2Quat(quaternion, np.asarray(data.site_xmat[_palm_id(physics, hand)],
+                                               np.float64))
     return quaternion
 
 
@@ -96,8 +102,8 @@ def reach_error(physics, hand, q, target,
                 wrist: Optional[Dict[str, float]] = None) -> float:
     """How far (m) `S_grasp` lands from `target` with the arm at `q` and the `wrist`
     joints (name -> qpos; default: as they are); physics untouched."""
-    physics = _posed_copy(physics, hand, {**dict(zip(adroit.ARM_JOINTS, q)), **(wrist or {})})
-    return portable.norm(physics.bind(hand.palm_site).xpos - target)
+    data = _posed_copy(physics, hand, {**dict(zip(adroit.ARM_JOINTS, q)), **(wrist or {})})
+    return portable.norm(data.site_xpos[_palm_id(physics, hand)] - target)
 
 
 def place_grasp_point(physics, hand, target) -> np.ndarray:
@@ -125,11 +131,13 @@ def top_above_centre(prop, quaternion) -> float:
                for part in prop.collision_parts)
 
 
-def object_penetrated(physics, prop, tolerance: float = 0.01) -> bool:
+def object_penetrated(physics, prop, tolerance: float = 0.01, data=None) -> bool:
     """Whether anything lies more than `tolerance` m inside the object
-    (DexGraspBench's rejection rule for an initial placement)."""
+    (DexGraspBench's rejection rule for an initial placement), in physics or in
+    `data`, a raw MjData of its model."""
     prop_geoms = set(physics.bind(prop.collision_geoms).element_id)
-    for contact in physics.data.contact[:physics.data.ncon]:
+    data = physics.data if data is None else data
+    for contact in data.contact[:data.ncon]:
         if (contact.geom1 in prop_geoms) != (contact.geom2 in prop_geoms):
             if contact.dist < -tolerance:
                 return True
@@ -153,7 +161,7 @@ def arm_penetrates(physics, hand, prop, q, wrist: Optional[Dict[str, float]] = N
     """Whether the hand, with the arm at `q` and the `wrist` joints (name -> qpos;
     default: as they are), would lie in the object; physics untouched."""
     posed = _posed_copy(physics, hand, {**dict(zip(adroit.ARM_JOINTS, q)), **(wrist or {})})
-    return object_penetrated(posed, prop)
+    return object_penetrated(physics, prop, data=posed)
 
 
 def closed_hand(open_control: np.ndarray, ranges: np.ndarray, closure: float) -> np.ndarray:
