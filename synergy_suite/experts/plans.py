@@ -22,6 +22,7 @@ from typing import Optional, Tuple
 
 import mujoco
 import numpy as np
+from dm_control import mjcf
 
 from synergy_suite import portable
 from synergy_suite.tasks import adroit, kinematics
@@ -218,6 +219,12 @@ class ScriptedRelocatePolicy:
         self._bias = np.zeros(6)
         self._goal = None
         self._arm_gain = np.array(physics.bind(hand.arm_actuators).gainprm[:, 0])
+        # Addresses read once: each step then indexes MjData, no MJCF binding.
+        arm = physics.bind(hand.arm_joints)
+        self._arm_qpos, self._arm_dofs = np.array(arm.qposadr), np.array(arm.dofadr)
+        self._palm_id = int(physics.bind(hand.palm_site).element_id)
+        self._object_qpos = int(physics.bind(
+            mjcf.get_frame_freejoint(task.prop.mjcf_model)).qposadr)
         self._rest_height = float(task.prop.get_pose(physics)[0][2])
         self._retries_left = plan.retries
         self._episode_step, self._attempt_starts = 0, []
@@ -312,7 +319,7 @@ class ScriptedRelocatePolicy:
         """Whether the object lies on the table (risen less than lift_height) away from
         the target: the grasp missed or dropped it."""
         task = self._env.task
-        risen = task.prop.get_pose(physics)[0][2] - self._rest_height
+        risen = physics.data.ptr.qpos[self._object_qpos + 2] - self._rest_height
         return bool(risen < self._plan.lift_height and not task.goal_achieved(physics))
 
     def _set_goal(self, q, restart_ramp=True):
@@ -337,8 +344,9 @@ class ScriptedRelocatePolicy:
         if k >= plan.carry_at and (k - plan.carry_at) % plan.replan_every == 0:
             # The object sits where it sits in the hand: carry the palm so the object
             # lands on the target.
-            offset = np.array(physics.bind(hand.palm_site).xpos) - task.prop.get_pose(
-                physics)[0]
+            data = physics.data.ptr
+            offset = (data.site_xpos[self._palm_id]
+                      - data.qpos[self._object_qpos:self._object_qpos + 3])
             self._set_goal(self._solve(self._target + offset, self._carrying),
                            restart_ramp=k == plan.carry_at)
         ramp = min(1.0, (k - self._ramp_start + 1) / plan.ramp_steps)
@@ -346,7 +354,7 @@ class ScriptedRelocatePolicy:
                                                  - self._ramp_from)
         if ramp >= 1.0:
             self._bias += plan.integral_gain * (
-                self._goal - np.array(physics.bind(hand.arm_joints).qpos))
+                self._goal - physics.data.ptr.qpos[self._arm_qpos])
         closure = np.clip((k - plan.close_at + 1) / (plan.carry_at - plan.close_at), 0.0, 1.0)
         wrist = self._home[6:ARM_AND_WRIST].copy()
         wrist[0] = self._wrist_turn
@@ -354,7 +362,7 @@ class ScriptedRelocatePolicy:
             wrist[1] += (1.0 - closure) * (plan.approach_wrist - wrist[1])
         arm = feed_forward + self._bias
         if plan.gravity_compensation:
-            arm = arm + np.array(physics.bind(hand.arm_joints).qfrc_bias) / self._arm_gain
+            arm = arm + physics.data.ptr.qfrc_bias[self._arm_dofs] / self._arm_gain
         control = np.concatenate([arm, wrist])
         self._step += 1
         self._episode_step += 1
