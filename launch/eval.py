@@ -312,6 +312,11 @@ def _evaluations():
                         env_factory.base_plan, _plan_overrides()))
                 env = env_factory(seed=_SEED.value)
                 if kind == "policy":
+                    from synergy_suite.agents.npg import training
+                    try:
+                        training.check_bundle(state, env, run)
+                    except training.CheckpointError as e:
+                        raise app.UsageError(str(e)) from e
                     sampled = _SAMPLE_LOG_STD.value
                     label = "" if sampled is None else f"  sampled at log-std {sampled:g}"
                     label += _plan_label(_plan_overrides()) if on_plan else ""

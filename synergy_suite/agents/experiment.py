@@ -304,6 +304,7 @@ def frame_strip(config: ExperimentConfig, object_name: str, path: str, frames: i
         policy = acting.NumpyPolicy(state["policy"])
         run_config = config.run_config(object_name, space, config.seeds[0])
         env = builder.make_env_factory(run_config, run_dir)(seed=seed)  # its observations, plan
+        training.check_bundle(state, env, run_dir)
         horizon = run_config.time_limit
         timestep = env.reset()
         shots = set(np.linspace(0, horizon - 1, frames).astype(int).tolist())

@@ -50,6 +50,7 @@ HELP = ("Scripted plan of the demonstrations and of a residual policy: default (
         "geometry, grasp synergy, closing schedule at the scoring horizon; "
         "experts/search.py).")
 FILE_NAME = "teacher.json"
+BUNDLE_KEY = "synergy_bundle"  # in teacher.json: the bundle its grasp synergy decodes through
 TRIALS_NAME = "teacher_trials.jsonl"  # the finished trials of a search not yet chosen
 _SELECTION_SALT = 7_331  # tuning episodes differ from demonstrations, training, evaluation
 
@@ -150,10 +151,12 @@ class TrialJournal:
     """The finished trials of one search, one JSON line each, appended as they end.
     A trial is keyed by everything its score depends on (plan, episodes, re-grasps,
     horizon), so a resumed search reuses exactly the trials it would run again.
-    A line cut short by a crash is ignored (that trial runs again)."""
+    A line cut short by a crash is ignored (that trial runs again). In a synergy
+    space the bundle's fingerprint is part of every key: trials scored through
+    another bundle are never reused."""
 
-    def __init__(self, path: Optional[str]):
-        self.path, self._scores, self._cut = path, {}, False
+    def __init__(self, path: Optional[str], bundle: Optional[str] = None):
+        self.path, self.bundle, self._scores, self._cut = path, bundle, {}, False
         if path is None or not os.path.exists(path):
             return
         with open(path) as f:
@@ -169,10 +172,10 @@ class TrialJournal:
     def __len__(self):
         return len(self._scores)
 
-    @staticmethod
-    def key(candidate: Dict, seeds: Sequence[int], retries: int, time_limit: int) -> str:
-        text = json.dumps([candidate, [int(s) for s in seeds], retries, time_limit],
-                          sort_keys=True)
+    def key(self, candidate: Dict, seeds: Sequence[int], retries: int,
+            time_limit: int) -> str:
+        text = json.dumps([candidate, [int(s) for s in seeds], retries, time_limit]
+                          + ([self.bundle] if self.bundle else []), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()
 
     def get(self, key: str) -> Optional[Tuple[int, float]]:
@@ -211,7 +214,7 @@ class _Trials:
         """[(successes, mean return)] of each (candidate, seeds) job, in order; the
         journal's trials are reused and each new one is added to it as it ends."""
         time_limit = self._env.task.config.time_limit
-        keys = [TrialJournal.key(c, s, retries, time_limit) for c, s in jobs]
+        keys = [self._journal.key(c, s, retries, time_limit) for c, s in jobs]
         scores = [self._journal.get(k) for k in keys]
         todo = [i for i, score in enumerate(scores) if score is None]
         bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc=desc, unit="plan",
@@ -376,16 +379,28 @@ def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool 
     if name == "default":
         return plans.RelocatePlan()
     path = None if workdir is None else os.path.join(workdir, FILE_NAME)
+    bundle = env.task.action_space.bundle_fingerprint
     if path is not None and os.path.exists(path):
         try:
             with open(path) as f:
-                return plan_from(json.load(f)["plan"])
+                chosen = json.load(f)
+            plan = plan_from(chosen["plan"])
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
             raise TeacherError(f"{path} is not a readable teacher file ({e}); delete it "
                                "to search again") from e
-    journal = TrialJournal(None if workdir is None else os.path.join(workdir, TRIALS_NAME))
+        recorded = chosen.get(BUNDLE_KEY)
+        if recorded is not None and recorded != bundle:
+            raise TeacherError(
+                f"{path} was chosen through the synergy bundle {recorded}, but the bundle "
+                f"loaded now is {bundle}: its grasp synergy means another hand pose there. "
+                "Pass --synergy_dir=<that bundle>, or use another --workdir to search again")
+        return plan
+    journal = TrialJournal(None if workdir is None else os.path.join(workdir, TRIALS_NAME),
+                           bundle)
     chosen = search_plan(env, seed, search, horizon_env, retries, progress, factory,
                          horizon_factory, workers, journal)
+    if bundle is not None:
+        chosen[BUNDLE_KEY] = bundle
     if path is not None:
         os.makedirs(workdir, exist_ok=True)
         atomic_write(path, json.dumps(chosen, indent=1).encode())

@@ -7,6 +7,7 @@ synergies of the same haptic data. Decoding one action costs five small
 matrix-vector products.
 """
 
+import hashlib
 import pathlib
 from typing import List, Tuple
 
@@ -63,10 +64,26 @@ class SynergyDecoder:
         self.pca_components = np.asarray(pca_components, np.float64)
         self.pca_low, self.pca_high = np.asarray(pca_low, np.float64), np.asarray(pca_high,
                                                                                   np.float64)
+        self._fingerprint = None
 
     @property
     def z_dim(self) -> int:
         return len(self.z_low)
+
+    @property
+    def fingerprint(self) -> str:
+        """SHA-256 (16 hex digits) of every number the decoding uses. A policy, a
+        teacher's grasp synergy or a search's trial means something only with the
+        bundle it was made with: runs record this and refuse another."""
+        if self._fingerprint is None:
+            digest = hashlib.sha256(self.object_name.encode())
+            for array in [a for layer in self.layers for a in layer] + [
+                    self.z_low, self.z_high, self.joint_mean, self.joint_std, self.pca_mean,
+                    self.pca_components, self.pca_low, self.pca_high]:
+                digest.update(str(array.shape).encode())
+                digest.update(np.ascontiguousarray(array).tobytes())
+            self._fingerprint = digest.hexdigest()[:16]
+        return self._fingerprint
 
     def joint_angles(self, z) -> np.ndarray:
         """R(z) for one latent (z_dim,) or a batch (B, z_dim)."""

@@ -49,6 +49,13 @@ class ActionSpace(abc.ABC):
     def _make_spec(self) -> specs.BoundedArray:
         """The action spec of this space."""
 
+    @property
+    def bundle_fingerprint(self) -> Optional[str]:
+        """The synergy bundle's fingerprint (SynergyDecoder.fingerprint) for the spaces
+        that decode one, else None."""
+        decoder = getattr(self, "decoder", None)
+        return None if decoder is None else decoder.fingerprint
+
     @abc.abstractmethod
     def to_control(self, action: np.ndarray) -> np.ndarray:
         """Actuator controls (one per actuator, inside their ranges)."""

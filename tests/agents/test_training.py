@@ -223,3 +223,43 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
          "--episodes=2"], capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert evaluated.returncode == 0, evaluated.stderr
     assert "relocate_apple" in evaluated.stdout and "episodes 2" in evaluated.stdout
+
+
+def _other_bundle(tmp_path, object_name="banana"):
+    """A copy of the shipped bundle's decoder with one bias moved: another R(z)."""
+    from synergy_suite.models import decoder
+    folder = tmp_path / "other_bundle"
+    folder.mkdir()
+    source = decoder.default_bundle_dir(object_name) / decoder.DECODER_FILE
+    with np.load(source) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["b0"] = arrays["b0"] + np.float32(0.01)
+    np.savez(folder / decoder.DECODER_FILE, **arrays)
+    return folder
+
+
+def test_a_checkpoint_refuses_another_synergy_bundle(tmp_path):
+    config = TrainConfig(task="relocate_banana", action_space="synergy", seed=0,
+                         iterations=1, episodes_per_iteration=2, time_limit=20,
+                         executor="local", eval_every=1, eval_episodes=1)
+    factory = builder.make_env_factory(config)
+    training.TrainingLoop(config, str(tmp_path / "run"), factory,
+                          executors.LocalExecutor(factory), progress=False).run()
+    path = tmp_path / "run" / training.CHECKPOINT_NAME
+    state = training.load_checkpoint(str(path))
+    shipped = factory().task.action_space.bundle_fingerprint
+    assert state[training.BUNDLE_KEY] == shipped and len(shipped) == 16
+    # The same config on a machine whose bundle was replaced: resuming is refused,
+    # and so is scoring the policy there.
+    other = dataclasses.replace(factory, synergy_dir=str(_other_bundle(tmp_path)))
+    assert other().task.action_space.bundle_fingerprint != shipped
+    before = path.read_bytes()
+    with pytest.raises(training.CheckpointError, match=f"trained with the synergy bundle "
+                                                       f"{shipped}"):
+        training.TrainingLoop(dataclasses.replace(config, iterations=2),
+                              str(tmp_path / "run"), other, executors.LocalExecutor(other),
+                              progress=False)
+    assert path.read_bytes() == before
+    with pytest.raises(training.CheckpointError, match="--synergy_dir"):
+        training.check_bundle(state, other(), str(path))
+    training.check_bundle(state, factory(), str(path))  # its own bundle: fine

@@ -160,6 +160,19 @@ def test_a_stopped_search_resumes_at_its_next_trial_and_chooses_the_same(tmp_pat
     assert not journal.exists()  # chosen: the trials are in teacher.json's counts
 
 
+def test_trials_through_another_bundle_are_not_reused(tmp_path):
+    path = str(tmp_path / search.TRIALS_NAME)
+    candidate, seeds = {"geometry": "default"}, [1, 2]
+    mine = search.TrialJournal(path, bundle="aaaa")
+    mine.put(mine.key(candidate, seeds, 0, 200), (1, 2.0))
+    assert search.TrialJournal(path, "aaaa").get(mine.key(candidate, seeds, 0, 200)) == (1, 2.0)
+    other = search.TrialJournal(path, bundle="bbbb")
+    assert other.get(other.key(candidate, seeds, 0, 200)) is None
+    joints = search.TrialJournal(path)  # no bundle: the key of a joint-space search
+    assert joints.key(candidate, seeds, 0, 200) not in (mine.key(candidate, seeds, 0, 200),
+                                                         other.key(candidate, seeds, 0, 200))
+
+
 @pytest.mark.heavy
 def test_make_plan_keeps_its_choice_and_refuses_a_broken_file(tmp_path, monkeypatch):
     env = _env("synergy")
@@ -169,12 +182,18 @@ def test_make_plan_keeps_its_choice_and_refuses_a_broken_file(tmp_path, monkeypa
     chosen = json.loads(path.read_text())
     assert search.plan_from(chosen["plan"]) == plan and len(plan.grasp_synergy) == 4
     assert chosen["episodes"] == 8 * 2 ** 4 + 2
+    assert chosen[search.BUNDLE_KEY] == env.task.action_space.bundle_fingerprint
 
     def never(*args, **kwargs):
         raise AssertionError("a kept choice is not made again")
     monkeypatch.setattr(search, "search_plan", never)
     assert search.make_plan(str(tmp_path), env, "search", seed=0) == plan
     assert search.make_plan(str(tmp_path), env, "default", seed=0) == plans.RelocatePlan()
+    # Chosen through another bundle: its grasp synergy means another pose here.
+    path.write_text(json.dumps(dict(chosen, **{search.BUNDLE_KEY: "0123456789abcdef"})))
+    with pytest.raises(search.TeacherError, match="chosen through the synergy bundle "
+                                                  "0123456789abcdef"):
+        search.make_plan(str(tmp_path), env, "search", seed=0)
     path.write_text("{broken")
     with pytest.raises(search.TeacherError, match="not a readable teacher file"):
         search.make_plan(str(tmp_path), env, "search", seed=0)

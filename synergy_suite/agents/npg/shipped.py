@@ -62,8 +62,11 @@ def check(folder: str, episodes: int) -> Dict:
     from synergy_suite import evaluation, versions
     config, factory, snapshot = scoring_env_factory(folder)
     policy = acting.NumpyPolicy(snapshot)
+    env = factory(seed=0)
+    training.check_bundle(training.load_checkpoint(
+        os.path.join(folder, training.CHECKPOINT_NAME)), env, folder)
     result = evaluation.evaluate(
-        factory(seed=0), lambda t: policy.mean(acting.flatten_observation(t.observation)),
+        env, lambda t: policy.mean(acting.flatten_observation(t.observation)),
         episodes, progress=False, episode_seeds=training.final_seeds(config, episodes))
     return dict(episodes=episodes, successes=[bool(v) for v in result.successes],
                 returns=[float(v) for v in result.returns], versions=versions.report())

@@ -77,6 +77,29 @@ def load_checkpoint(path: str) -> Dict[str, Any]:
     return state
 
 
+BUNDLE_KEY = "synergy_bundle"  # the fingerprint of the bundle a policy decodes through
+
+
+def bundle_of(env) -> Optional[str]:
+    """The fingerprint of the synergy bundle `env`'s action space decodes with (None:
+    joints, or a task without action spaces)."""
+    space = getattr(getattr(env, "task", None), "action_space", None)
+    return getattr(space, "bundle_fingerprint", None)
+
+
+def check_bundle(state: Dict[str, Any], env, source: str):
+    """A CheckpointError where the checkpoint's policy was made with another synergy
+    bundle than `env` decodes with: its actions would mean other hand poses."""
+    recorded, now = state.get(BUNDLE_KEY), bundle_of(env)
+    if recorded is not None and recorded != now:
+        space = env.task.action_space
+        raise CheckpointError(
+            f"{source} was trained with the synergy bundle {recorded}, but the bundle "
+            f"loaded now ({getattr(space, 'bundle_dir', 'none')}) is {now}: its actions "
+            "would mean other hand poses. Pass --synergy_dir=<the bundle it was trained "
+            "with>, or train again.")
+
+
 def final_env_factory(env_factory, config: TrainConfig):
     """The run's environment recipe at the final evaluation's horizon. The clock stays
     training's, so a policy that observes time reads it as it learned it; a residual's
@@ -128,6 +151,7 @@ class TrainingLoop:
                                                                     progress)
         env = self._env_factory()
         self._obs_dim, self._action_dim = builder.environment_shapes(env)
+        self._bundle = bundle_of(env)
         self._learner = builder.make_learner(config, self._obs_dim, self._action_dim)
         self._executor = executor or executors_lib.make(
             config.executor, self._env_factory, config.num_actors, config.ray_address)
@@ -136,7 +160,7 @@ class TrainingLoop:
         self._stage = 0  # of the start-state curriculum, where the config has one
         self._selection: Optional[Dict[str, Any]] = None  # of the policy's last iteration
         self._checkpoint_path = os.path.join(workdir, CHECKPOINT_NAME)
-        resumed = self._restore_if_present()
+        resumed = self._restore_if_present(env)
         self._trajectories = self._start_states(env) if config.curriculum_stages else None
         if config.demo_episodes:
             self._use_demonstrations(env, warm_start=not resumed)
@@ -231,7 +255,7 @@ class TrainingLoop:
                      json.dumps(summary, indent=1).encode())
         self.checkpoint()
 
-    def _restore_if_present(self) -> bool:
+    def _restore_if_present(self, env) -> bool:
         if not os.path.exists(self._checkpoint_path):
             return False
         state = load_checkpoint(self._checkpoint_path)
@@ -241,6 +265,7 @@ class TrainingLoop:
             details = ", ".join(f"{k}: checkpoint {a!r} vs now {b!r}" for k, (a, b) in diff.items())
             raise CheckpointError(f"{self._checkpoint_path} belongs to a different run "
                                   f"({details}); use another --workdir to start a new one")
+        check_bundle(state, env, self._checkpoint_path)
         try:
             self._learner.restore(state["learner"])
         except ValueError as e:
@@ -266,7 +291,7 @@ class TrainingLoop:
             "learner": self._learner.save(), "history": self._history,
             "policy": self._learner.get_variables(["policy"])[0],
             "shapes": (self._obs_dim, self._action_dim), "curriculum_stage": self._stage,
-            "selection": self._selection})
+            "selection": self._selection, BUNDLE_KEY: self._bundle})
 
     def run(self, stop_after: Optional[int] = None) -> List[Dict[str, float]]:
         """Train to config.iterations (or stop early after `stop_after` iterations,
