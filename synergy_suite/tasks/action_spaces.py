@@ -60,6 +60,12 @@ class ActionSpace(abc.ABC):
     def to_control(self, action: np.ndarray) -> np.ndarray:
         """Actuator controls (one per actuator, inside their ranges)."""
 
+    def control_into(self, action: np.ndarray, out: np.ndarray) -> None:
+        """Writes to_control(action) into `out` (e.g. a view of MuJoCo's ctrl), the same
+        values. Why: a space that computes in place skips a temporary and its copy on
+        every control step."""
+        out[...] = self.to_control(action)
+
     def arm_action(self, arm_and_wrist_control) -> np.ndarray:
         """The normalized action part that commands these 8 arm and wrist controls.
 
@@ -94,6 +100,11 @@ class JointActionSpace(ActionSpace):
 
     name = "joints"
 
+    def __init__(self, control_ranges, actuator_names, **kwargs):
+        super().__init__(control_ranges, actuator_names, **kwargs)
+        self._ones = np.ones(self._shape)
+        self._minus_ones = -self._ones
+
     def _make_spec(self):
         return specs.BoundedArray(
             shape=self._mid.shape, dtype=np.float64, minimum=-1.0, maximum=1.0,
@@ -101,6 +112,13 @@ class JointActionSpace(ActionSpace):
 
     def to_control(self, action):
         return self._mid + _clip(action, -1.0, 1.0) * self._half_range
+
+    def control_into(self, action, out):
+        # (clip * half) + mid: to_control's sums (IEEE addition commutes), in place;
+        # array bounds clip in half the time of scalar ones (no conversion per call).
+        _clip(action, self._minus_ones, self._ones, out)
+        out *= self._half_range
+        out += self._mid
 
     def from_control(self, control) -> np.ndarray:
         """The normalized action that commands `control` (inverse of to_control)."""
@@ -163,14 +181,17 @@ class _SynergyBase(ActionSpace):
         return np.stack([self._finger_low, self._finger_high], axis=1)
 
     def to_control(self, action):
-        k = self.synergy_size
         control = np.empty(len(self._low))
+        self.control_into(action, control)
+        return control
+
+    def control_into(self, action, out):
+        k = self.synergy_size
         arm = _clip(action[k:], -1.0, 1.0)
         arm *= self._arm_half_range
-        np.add(self._arm_mid, arm, out=control[:ARM_AND_WRIST])
+        np.add(self._arm_mid, arm, out=out[:ARM_AND_WRIST])
         _clip(self._fingers(action[:k]), self._finger_low, self._finger_high,
-              out=control[ARM_AND_WRIST:])
-        return control
+              out=out[ARM_AND_WRIST:])
 
 
 def _bundle_in(synergy_dir, object_name):

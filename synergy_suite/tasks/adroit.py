@@ -12,6 +12,7 @@ import functools
 import importlib.util
 import pathlib
 import xml.etree.ElementTree as ET
+from typing import Optional
 
 import mujoco
 import numpy as np
@@ -162,6 +163,16 @@ class AdroitHand(composer.Robot):
         if data is not self._ctrl_owner:  # its ctrl array, kept per MjData
             self._ctrl_owner, self._ctrl = data, data.ctrl
         self._ctrl[self._ctrl_index] = control
+
+    def ctrl_view(self, data) -> Optional[np.ndarray]:
+        """This hand's 30 entries of a raw MjData's ctrl as a writable view (DAPG
+        order), or None where its actuators are not consecutive in the model."""
+        return data.ctrl[self._ctrl_index] if isinstance(self._ctrl_index, slice) else None
+
+    def qpos_view(self, data) -> Optional[np.ndarray]:
+        """The 30 joints' entries of a raw MjData's qpos as a view (actuator order), or
+        None where they are not consecutive."""
+        return data.qpos[self._qpos_index] if isinstance(self._qpos_index, slice) else None
 
     def scratch_copy(self, physics):
         """A raw MjData of physics's model holding a copy of its state: one per model,

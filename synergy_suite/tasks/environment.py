@@ -11,9 +11,11 @@ this environment advances all substeps with the same MuJoCo calls regrouped
 and evaluates each observable once after the last one, which is exactly what
 composer would return: tests compare whole trajectories bit for bit. Anything
 else falls back to composer's own loop. A task may also offer
-`fused_observation(physics)`, all its observations in one pass; it is used for
-an episode only if it equals composer's first observation of that episode,
-names, order, dtypes and bits.
+`fused_hooks(physics)` (relocate.FusedHooks): its step hooks, reward and
+observation as closures over the physics, addresses resolved once. They are
+used for an episode only where nothing else hooks the step, the task's class
+overrides none of the methods they stand for, and their observation equals
+composer's first observation of that episode: names, order, dtypes and bits.
 """
 
 import collections
@@ -27,6 +29,9 @@ from dm_control import composer
 from dm_control.rl import control
 
 _SUBSTEP_HOOKS = ("before_substep", "after_substep")
+# What a task's fused_hooks stand for; a subclass overriding one falls back to them.
+_FUSED_METHODS = ("before_step", "after_step", "get_reward", "get_discount",
+                  "should_terminate_episode")
 
 
 def _overrides(obj, base, hook):
@@ -39,12 +44,14 @@ class BatchedSubstepEnvironment(composer.Environment):
     def __init__(self, task, *args, **kwargs):
         self._has_extra_substep_hooks = False
         self._task_hooks_only = False
+        self._fused = None  # the task's fused hooks, where this episode can use them
         super().__init__(task, *args, **kwargs)
 
     def add_extra_hook(self, hook_name, hook_callable):
         if hook_name in _SUBSTEP_HOOKS:
             self._has_extra_substep_hooks = True
         self._task_hooks_only = False  # until the next reset looks again
+        self._fused = None
         super().add_extra_hook(hook_name, hook_callable)
 
     def substeps_batchable(self) -> bool:
@@ -69,7 +76,6 @@ class BatchedSubstepEnvironment(composer.Environment):
         # Checked per episode: a user may enable observables between episodes.
         timestep = super().reset()
         self._observation_plan = self._make_observation_plan(timestep.observation)
-        self._fused_observation = self._checked_fusion(timestep.observation)
         self._batch_substeps = (
             self._observation_plan is not None and self.substeps_batchable()
             and self._physics.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4)
@@ -80,6 +86,7 @@ class BatchedSubstepEnvironment(composer.Environment):
         self._task_hooks_only = not any(
             hook.entity_hooks or hook.extra_hooks
             for hook in (self._hooks._before_step, self._hooks._after_step))
+        self._fused = self._checked_fusion(timestep.observation)
         return timestep
 
     def _make_observation_plan(self, first_observation):
@@ -100,11 +107,16 @@ class BatchedSubstepEnvironment(composer.Environment):
         return plan
 
     def _checked_fusion(self, first_observation):
-        """The task's fused_observation if it reproduces composer's observation, else None."""
-        fused = getattr(self._task, "fused_observation", None)
-        if fused is None or self._observation_plan is None:
+        """The task's fused hooks if they stand for exactly what composer would run,
+        else None."""
+        make = getattr(self._task, "fused_hooks", None)
+        if (make is None or self._observation_plan is None or not self._task_hooks_only
+                or self._task_overrides_fused_methods()):
             return None
-        candidate = fused(self._physics)
+        fused = make(self._physics)
+        if fused is None:
+            return None
+        candidate = fused.observe()
         if list(candidate) != list(first_observation):
             return None
         for name, value in candidate.items():
@@ -115,9 +127,13 @@ class BatchedSubstepEnvironment(composer.Environment):
                 return None
         return fused
 
+    def _task_overrides_fused_methods(self) -> bool:
+        """Whether the task's class replaces a method its fused hooks stand for."""
+        cls = type(self._task)
+        owner = next(c for c in cls.__mro__ if "fused_hooks" in vars(c))
+        return any(getattr(cls, name) is not getattr(owner, name) for name in _FUSED_METHODS)
+
     def _observe(self):
-        if self._fused_observation is not None:
-            return self._fused_observation(self._physics)
         return collections.OrderedDict(
             [(name, np.array(fn(), dtype=dtype)) for name, fn, dtype in self._observation_plan])
 
@@ -142,6 +158,8 @@ class BatchedSubstepEnvironment(composer.Environment):
     def step(self, action):
         if self._reset_next_step or not self._batch_substeps:
             return super().step(action)
+        if self._fused is not None:
+            return self._fused_step(action)
         physics, task = self._physics, self._task
         if self._task_hooks_only:
             task.before_step(physics, action, self._random_state)
@@ -173,6 +191,28 @@ class BatchedSubstepEnvironment(composer.Environment):
             self._reset_next_step = True
             return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
         return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, observation)
+
+
+    def _fused_step(self, action):
+        """step() through the task's fused hooks: the same calls, the same order."""
+        fused = self._fused
+        fused.before_step(action)
+        try:
+            self._step_physics()
+        except control.PhysicsError as e:
+            if self._raise_exception_on_physics_error:
+                raise
+            logging.warning(e)
+            fused.after_step()  # the task's bookkeeping still runs, as in composer
+            self._reset_next_step = True
+            return dm_env.TimeStep(dm_env.StepType.LAST, 0.0, 0.0, fused.observe())
+        reward, discount, terminating = fused.after_step()
+        if self._time_limit != math.inf and self._physics.time() >= self._time_limit:
+            terminating = True
+        if terminating:
+            self._reset_next_step = True
+            return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, fused.observe())
+        return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, fused.observe())
 
 
 def make(task: composer.Task, seed=None) -> composer.Environment:

@@ -77,10 +77,10 @@ def solve_arm(physics, hand, target, joints=PLACING_JOINTS,
     `target_quat` the palm's orientation is aimed too. Clipped to the joint ranges
     (the IK ignores them; plans aim beyond the arm's reach on purpose).
     """
+    if target_quat is None and target is None:  # before any copy is made
+        raise ValueError("IK needs a target position or a target quaternion")
     data = _posed_copy(physics, hand, fixed) if fixed else hand.scratch_copy(physics)
     dofs = ik.joint_dofs(physics, [f"{hand.mjcf_model.model}/{j}" for j in joints])
-    if target_quat is None and target is None:
-        raise ValueError("IK needs a target position or a target quaternion")
     result = ik.solve_site(physics.model.ptr, data, _palm_id(physics, hand), dofs,
                            target_pos=target, target_quat=target_quat, tol=1e-4,
                            max_steps=200, copy_qpos=False)

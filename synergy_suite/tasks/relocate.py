@@ -8,7 +8,7 @@ rewards and the `goal_achieved` / `episode_success` accessors.
 import collections
 import dataclasses
 import math
-from typing import Optional, Tuple, Union
+from typing import Callable, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 from dm_control import composer, mjcf
@@ -93,6 +93,13 @@ class UniformYaw:
     def __call__(self, initial_value=None, current_value=None, random_state=None):
         yaw = random_state.uniform(-np.pi, np.pi)
         return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+class FusedHooks(NamedTuple):
+    """A task's per-step work over one physics (Relocate.fused_hooks)."""
+    before_step: Callable[[np.ndarray], None]  # validates the action, writes controls
+    after_step: Callable[[], Tuple[float, float, bool]]  # reward, discount, terminating
+    observe: Callable[[], "collections.OrderedDict[str, np.ndarray]"]
 
 
 GRASP_CAMERA = "grasp"  # the videos' default camera
@@ -268,23 +275,58 @@ class Relocate(composer.Task):
         quat = self._arrays(physics)[2][self._object_body_id].copy()
         return quat if quat[0] >= 0 else -quat  # one sign per rotation
 
-    def fused_observation(self, physics) -> collections.OrderedDict:
-        """The default observables' values in one pass, as composer orders and computes
-        them: each position read once, no per-observable call. The environment uses it
-        only after checking it against composer's own first observation of the
-        episode (any other observable enabled, and it falls back)."""
-        site_xpos, xpos, xquat = self._arrays(physics)
-        palm, target = site_xpos[self._palm_id], site_xpos[self._target_id]
-        obj = xpos[self._object_body_id]
-        quat = xquat[self._object_body_id].copy()
-        observation = collections.OrderedDict(
-            palm_to_object=obj - palm, palm_to_target=target - palm,
-            object_to_target=target - obj,
-            object_orientation=quat if quat[0] >= 0 else -quat)
-        if self._task_observables["time_fraction"].enabled:
-            observation["time_fraction"] = np.array([self.time_fraction])
-        observation[self._joint_positions_key] = np.array(self._hand.joint_positions(physics))
-        return observation
+    def fused_hooks(self, physics) -> Optional["FusedHooks"]:
+        """This task's step hooks, reward and default observation as closures over one
+        physics's raw MjData, for an environment that steps nothing else (see
+        environment.py). They do what before_step, after_step, get_reward,
+        get_discount, should_terminate_episode and the default observables do, the
+        same floats in the same order, with every address resolved here once. Why:
+        the separate hooks each looked up the same addresses and read the same
+        positions again at every control step, Python time that the step's physics
+        waits for. None where the hand's joints or actuators are not consecutive in
+        the model. Built anew each episode: the observation matches the observables
+        enabled now."""
+        data = physics.data.ptr
+        ctrl, qpos = self._hand.ctrl_view(data), self._hand.qpos_view(data)
+        if ctrl is None or qpos is None:
+            return None
+        palm, target = data.site_xpos[self._palm_id], data.site_xpos[self._target_id]
+        obj, quat = data.xpos[self._object_body_id], data.xquat[self._object_body_id]
+        validate, control_into = self._action_space.validate, self._action_space.control_into
+        config, lift_threshold = self._config, self._lift_threshold
+        success_distance, time_limit = config.success_distance, config.time_limit
+        clock = config.clock_steps or config.time_limit
+        observe_time = self._task_observables["time_fraction"].enabled
+        joints_key, dist = self._joint_positions_key, math.dist
+
+        def before_step(action):
+            control_into(validate(action), ctrl)
+
+        def after_step():
+            """(reward, discount, terminating) after the physics stepped."""
+            p, o, t = palm.tolist(), obj.tolist(), target.tolist()
+            object_to_target = dist(o, t)
+            self._steps += 1
+            self._goal_steps += object_to_target < success_distance
+            self._lifted = self._lifted or o[2] > lift_threshold
+            r_po = dist(p, o)
+            if o[2] <= lift_threshold:
+                reward = -r_po
+            else:
+                reward = -r_po + 1.0 - dist(p, t) - object_to_target
+            return reward, 1.0, self._steps >= time_limit
+
+        def observe():
+            observation = collections.OrderedDict(
+                palm_to_object=obj - palm, palm_to_target=target - palm,
+                object_to_target=target - obj,
+                object_orientation=quat.copy() if quat[0] >= 0 else -quat)
+            if observe_time:
+                observation["time_fraction"] = np.array([min(self._steps / clock, 1.0)])
+            observation[joints_key] = qpos.copy()
+            return observation
+
+        return FusedHooks(before_step, after_step, observe)
 
     # ---- episode ----------------------------------------------------------------
     def initialize_episode(self, physics, random_state):

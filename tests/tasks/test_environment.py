@@ -23,8 +23,9 @@ def _rollout(env, steps=60, seed=0):
     for _ in range(2):  # two episodes: resets must agree too
         timestep = env.reset()
         records.append(dict(timestep.observation))
+        size = env.action_spec().shape
         for _ in range(steps):
-            timestep = env.step(rng.uniform(-1, 1, 30))
+            timestep = env.step(rng.uniform(-1.2, 1.2, size))  # some clipped
             records.append((timestep.step_type, timestep.reward, timestep.discount,
                             dict(timestep.observation), env.physics.get_state().copy()))
             if timestep.last():
@@ -53,11 +54,48 @@ def test_bit_identical_to_composer(name):
     reference = _composer_env(name, 3, time_limit=40)
     _assert_same(_rollout(fast), _rollout(reference))
     assert fast.substeps_batchable() and fast._batch_substeps
-    assert fast._fused_observation is not None  # the task's one-pass observation
+    assert fast._fused is not None  # the task's one-pass observation
+
+
+@pytest.mark.parametrize("space", ["synergy", "synergy_grip", "pca"])
+def test_bit_identical_to_composer_in_every_action_space(space):
+    fast = tasks.load("relocate_camera", seed=1, time_limit=30, action_space=space)
+    reference = _composer_env("relocate_camera", 1, time_limit=30, action_space=space)
+    _assert_same(_rollout(fast), _rollout(reference))
+    assert fast._fused is not None
+
+
+def test_a_task_overriding_a_fused_method_falls_back_and_keeps_its_own():
+    class Penalized(tasks.Relocate):
+        def get_reward(self, physics):
+            return super().get_reward(physics) - 7.0
+
+    def env_of(make):
+        return make(Penalized(tasks.objects.make("apple"),
+                              config=tasks.RelocateConfig(time_limit=20)))
+
+    fast = env_of(lambda task: environment.make(task, seed=4))
+    reference = env_of(lambda task: composer.Environment(
+        task, time_limit=math.inf, random_state=4, recompile_mjcf_every_episode=False,
+        strip_singleton_obs_buffer_dim=True, raise_exception_on_physics_error=False))
+    records = _rollout(fast, steps=20)
+    _assert_same(records, _rollout(reference, steps=20))
+    assert fast._fused is None and fast._batch_substeps  # substeps still batched
+    assert all(r[1] < -6.0 for r in records if not isinstance(r, dict))  # its reward
+
+
+def test_a_step_hook_added_mid_episode_turns_the_fused_hooks_off():
+    env = tasks.load("relocate_apple", seed=0, time_limit=10)
+    env.reset()
+    assert env._fused is not None
+    seen = []
+    env.add_extra_hook("after_step", lambda physics, random_state: seen.append(1))
+    env.step(np.zeros(30))
+    assert seen == [1] and env._fused is None
 
 
 @pytest.mark.parametrize("enable", ["time_fraction", "goal_achieved"])
-def test_fused_observation_only_where_it_equals_composers(enable):
+def test_fused_hooks_only_where_their_observation_equals_composers(enable):
     def enabled(env):
         env.task.task_observables[enable].enabled = True
         return env
@@ -66,11 +104,11 @@ def test_fused_observation_only_where_it_equals_composers(enable):
     reference = enabled(_composer_env("relocate_banana", 2, time_limit=30))
     _assert_same(_rollout(fast), _rollout(reference))
     # The fused pass knows the time fraction, not the goal flag: that falls back.
-    assert (fast._fused_observation is not None) == (enable == "time_fraction")
+    assert (fast._fused is not None) == (enable == "time_fraction")
     assert enable in fast.reset().observation
 
 
-def test_fused_observations_are_fresh_arrays():
+def test_fused_hooks_observations_are_fresh_arrays():
     env = tasks.load("relocate_apple", seed=0, time_limit=30)
     env.reset()
     first = env.step(np.full(30, 0.5)).observation

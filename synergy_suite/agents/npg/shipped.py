@@ -46,25 +46,25 @@ CHECK_NAME = "check.json"
 
 
 def scoring_env_factory(folder: str):
-    """(config, the environment recipe its run was scored in: the final horizon, the
-    clock of training, the plan re-grasping as then) of a shipped policy or a run."""
+    """(checkpoint state, config, the environment recipe its run was scored in: the
+    final horizon, the clock of training, the plan re-grasping as then) of a shipped
+    policy or a run."""
     state = training.load_checkpoint(os.path.join(folder, training.CHECKPOINT_NAME))
     config = training.config_from_dict(state["config"])
     factory = builder.make_env_factory(config, folder)
     if config.final_time_limit:
         factory = training.final_env_factory(factory, config)
-    return config, factory, state["policy"]
+    return state, config, factory
 
 
 def check(folder: str, episodes: int) -> Dict:
     """The first `episodes` of the run's final evaluation, replayed: per-episode success
     and return, with the versions they ran under."""
     from synergy_suite import evaluation, versions
-    config, factory, snapshot = scoring_env_factory(folder)
-    policy = acting.NumpyPolicy(snapshot)
+    state, config, factory = scoring_env_factory(folder)
+    policy = acting.NumpyPolicy(state["policy"])
     env = factory(seed=0)
-    training.check_bundle(training.load_checkpoint(
-        os.path.join(folder, training.CHECKPOINT_NAME)), env, folder)
+    training.check_bundle(state, env, folder)
     result = evaluation.evaluate(
         env, lambda t: policy.mean(acting.flatten_observation(t.observation)),
         episodes, progress=False, episode_seeds=training.final_seeds(config, episodes))
