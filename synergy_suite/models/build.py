@@ -156,6 +156,7 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
     predicted = training.predict(variables, z[test]) * joint_std + joint_mean
     ranges = finger_joint_ranges()
     errors = regressor.per_joint_error_percent(predicted, labels[test], ranges)
+    references = regressor.reference_errors(haptic.points, labels, test, ranges)
     mse = float(np.mean((predicted - labels[test]) ** 2))
     eigengrasps = pca.JointPCA.fit(labels[train], components=4)
     coefficients = eigengrasps.encode(labels[train])
@@ -176,7 +177,7 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
                hidden=list(config.regressor.hidden),
                per_joint_error_percent=errors.tolist(),
                worst_joint=adroit.FINGER_JOINTS[int(np.argmax(errors))],
-               worst_error_percent=float(errors.max()), mse=mse,
+               worst_error_percent=float(errors.max()), mse=mse, references=references,
                train_mse_normalized=float(np.mean(losses[-50:])),
                eigengrasp_variance_explained=float(eigengrasps.explained_variance_ratio.sum()),
                test_pairs=int(test.sum()), train_pairs=int(train.sum()),

@@ -73,7 +73,23 @@ def regressor_markdown(rows: List[dict]) -> str:
     lines.append("| **worst** | " + " | ".join(
         f"**{r['worst_error_percent']:.2f}** ({r['worst_joint']})" for r in rows) + " |")
     lines.append("| MSE (rad²) | " + " | ".join(f"{r['mse']:.2e}" for r in rows) + " |")
+    for key, label in REFERENCE_LABELS.items():
+        lines.append(f"| worst, {label} | " + " | ".join(_worst_reference(r, key)
+                                                      for r in rows) + " |")
     return "\n".join(lines) + "\n"
+
+
+# regressor.reference_errors, as regressor_markdown names them.
+REFERENCE_LABELS = {"mean_pose": "the training grasps' mean pose (a z carrying nothing)",
+                    "nearest_clouds": "the nearest training clouds' mean pose (what the "
+                                      "clouds carry)"}
+
+
+def _worst_reference(row, key) -> str:
+    errors = row.get("references", {}).get(key)  # rows of older builds have none
+    if errors is None:
+        return "—"
+    return f"{max(errors):.2f} ({adroit.FINGER_JOINTS[int(np.argmax(errors))]})"
 
 
 def _save(figure, path):

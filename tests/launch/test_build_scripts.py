@@ -52,6 +52,7 @@ def test_build_synergy_writes_tables_figures_and_a_bundle_and_resumes(data_dir, 
     assert first.returncode == 0, first.stderr
     assert "CNF z=4" in first.stdout and "cloud PCA k=4" in first.stdout
     assert "| **worst** |" in first.stdout
+    assert "| worst, the training grasps' mean pose" in first.stdout  # R(z)'s references
     for name in ("table1.md", "regressor_errors.md", "figure3.png", "figure4.png",
                  "build.json"):
         assert (tmp_path / name).exists(), name

@@ -45,3 +45,38 @@ def test_per_joint_error_percent():
     with pytest.raises(ValueError, match="shapes differ"):
         regressor.per_joint_error_percent(np.zeros((2, 3)), np.zeros((2, 3)), ranges)
     assert len(adroit.FINGER_JOINTS) == regressor.NUM_FINGER_JOINTS
+
+
+def test_reference_errors_see_a_pose_the_clouds_carry():
+    # Each cloud is a blob whose place along x sets the pose: the nearest clouds know
+    # the pose, the mean pose does not.
+    rng = np.random.default_rng(0)
+    n, joints = 120, 22
+    s = rng.uniform(0, 1, n)
+    clouds = rng.normal(scale=0.02, size=(n, 256, 3))
+    clouds[..., 0] += s[:, None]
+    clouds[:, 0] = [-0.1, -0.1, -0.1]  # a fixed point each, so every grid spans the same box
+    clouds[:, 1] = [1.1, 0.1, 0.1]
+    labels = np.outer(s, np.linspace(0.2, 1.5, joints))
+    is_test = np.arange(n) % 5 == 0
+    ranges = np.array([[0.0, 1.6]] * joints)
+    errors = regressor.reference_errors(clouds, labels, is_test, ranges)
+    assert set(errors) == {"mean_pose", "nearest_clouds"}
+    mean_pose, nearest = np.array(errors["mean_pose"]), np.array(errors["nearest_clouds"])
+    assert mean_pose.shape == nearest.shape == (joints,)
+    assert np.all(nearest < 0.25 * mean_pose)
+    np.testing.assert_allclose(  # the mean pose's error, by hand, for the last joint
+        mean_pose[-1], np.mean(np.abs(labels[~is_test, -1].mean() - labels[is_test, -1]))
+        / 1.6 * 100)
+    assert regressor.reference_errors(clouds, labels, is_test, ranges) == errors  # seeded
+
+
+def test_reference_errors_refuse_an_empty_split_and_take_fewer_neighbours():
+    clouds, labels = np.zeros((6, 8, 3)), np.zeros((6, 22))
+    ranges = np.array([[0.0, 1.0]] * 22)
+    with pytest.raises(ValueError, match="at least one training"):
+        regressor.reference_errors(clouds, labels, np.ones(6, bool), ranges)
+    few = regressor.reference_errors(clouds, labels, np.arange(6) == 0, ranges)  # 5 < 9
+    assert len(few["nearest_clouds"]) == 22
+    with pytest.raises(ValueError, match="need clouds"):
+        regressor.reference_errors(np.zeros((6, 8)), labels, np.arange(6) == 0, ranges)
