@@ -14,7 +14,7 @@ import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 import numpy as np
 from absl import app, flags
 
-from synergy_suite import cli, fileio, tasks
+from synergy_suite import cli, tasks
 from synergy_suite.tasks import action_spaces
 
 _TASK = flags.DEFINE_string("task", "relocate_apple", "Task.")
@@ -60,9 +60,7 @@ def main(argv):
                      f"{100 * decode / step:.1f} % |")
         print(lines[-1], flush=True)
     report = "\n".join(lines) + "\n"
-    print(report)
-    if _OUT.value:
-        fileio.atomic_write(_OUT.value, report.encode())
+    cli.print_report(report, _OUT.value)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ import synergy_suite  # noqa: F401
 import numpy as np
 from absl import app, flags
 
-from synergy_suite import cli, fileio
+from synergy_suite import cli
 from synergy_suite.models import training
 
 _STEPS = flags.DEFINE_list("steps", ["20", "3"], "Timed steps: flow matching, likelihood.")
@@ -57,9 +57,7 @@ def main(argv):
               f"(likelihood solves with rtol = atol = "
               f"{training.CNFTrainConfig().train_solver.rtol:g}, exact trace)."]
     report = "\n".join(lines) + "\n"
-    print(report)
-    if _OUT.value:
-        fileio.atomic_write(_OUT.value, report.encode())
+    cli.print_report(report, _OUT.value)
 
 
 if __name__ == "__main__":

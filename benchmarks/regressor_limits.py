@@ -20,7 +20,7 @@ import time
 import numpy as np
 from absl import app, flags
 
-from synergy_suite import cli, fileio
+from synergy_suite import cli
 
 _DATA = flags.DEFINE_string("data", "data", "Output directory of build_datasets.py.")
 _BUNDLE = flags.DEFINE_string("bundle", None, "A full synergy bundle (with its encoder).",
@@ -109,9 +109,7 @@ def main(argv):
              "", "| predictor | mean | worst (joint) |", "|---|---|---|"]
     lines += [f"| {name} | {_summary(errors)} |" for name, errors in rows]
     report = "\n".join(lines) + "\n"
-    print(report)
-    if _OUT.value:
-        fileio.atomic_write(_OUT.value, report.encode())
+    cli.print_report(report, _OUT.value)
 
 
 if __name__ == "__main__":

@@ -129,3 +129,11 @@ def define_object_build_flags():
         from synergy_suite.models import on_demand
         return cache.value, on_demand.OnDemandConfig().scaled(budget.value)
     return object_build
+
+
+def print_report(report: str, out=None) -> None:
+    """Prints a script's markdown report and, with `out`, writes it there atomically."""
+    from synergy_suite import fileio
+    print(report)
+    if out:
+        fileio.atomic_write(out, report.encode())

@@ -64,6 +64,17 @@ def test_build_synergy_writes_tables_figures_and_a_bundle_and_resumes(data_dir, 
     assert "Test CD along training" in first.stdout and "@26" in first.stdout
     bundle = synergy.load(tmp_path / "apple" / "z4" / "bundle", object_name="apple")
     assert bundle.z_dim == 4
+    # benchmarks/regressor_limits.py on the same data and bundle: R(z) and its references.
+    limits = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "benchmarks", "regressor_limits.py"),
+         f"--data={data_dir}", f"--bundle={tmp_path / 'apple' / 'z4' / 'bundle'}",
+         "--object=apple", "--codes=2", f"--out={tmp_path / 'limits.md'}"],
+        capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert limits.returncode == 0, limits.stderr
+    report = (tmp_path / "limits.md").read_text()
+    for row in ("| R(z), z = 4", "| the training grasps' mean pose |",
+                "| the nearest training clouds' mean pose |", "first 2 principal components"):
+        assert row in report, row
     stamp = (tmp_path / "apple" / "z4" / "cnf.json").stat().st_mtime_ns
     second = _run("build_synergy.py", *args)
     assert second.returncode == 0, second.stderr
