@@ -192,7 +192,6 @@ class BatchedSubstepEnvironment(composer.Environment):
             return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
         return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, observation)
 
-
     def _fused_step(self, action):
         """step() through the task's fused hooks: the same calls, the same order."""
         fused = self._fused
