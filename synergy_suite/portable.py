@@ -29,13 +29,6 @@ class Dense:
     def shape(self):
         return self._rows.shape[::-1]
 
-    def into(self, out: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """x W + b written into `out` ((m,) float64) for one contiguous float64 x (n,):
-        what __call__ gives, with no allocation or checks, for a loop that owns both."""
-        mujoco.mju_mulMatVec(out, self._rows, x)
-        out += self._b
-        return out
-
     def __call__(self, x) -> np.ndarray:
         x = np.asarray(x, np.float64)
         rows = self._rows

@@ -4,17 +4,23 @@ Actor processes import no JAX (policy steps run in NumPy), so a bundle also
 holds `policy_decoder.npz`: the regressor's dense layers with batch norm folded
 in, the latent range, the joint normalization and the 4 joint-angle PCA
 synergies of the same haptic data. Decoding one action costs five small
-matrix-vector products.
+matrix-vector products and four ReLUs (`UnitDecoder`).
 """
 
 import hashlib
 import pathlib
 from typing import List, Tuple
 
+import mujoco
 import numpy as np
 
 from synergy_suite import portable
 from synergy_suite.tasks.adroit import FINGER_JOINTS
+
+try:  # the clip ufunc itself: np.clip's Python dispatch costs 5x the clipping
+    from numpy._core.umath import clip as _clip
+except ImportError:  # numpy < 2
+    from numpy.core.umath import clip as _clip
 
 DECODER_FILE = "policy_decoder.npz"
 BATCH_NORM_EPSILON = 1e-5  # flax.linen.BatchNorm's default
@@ -43,6 +49,53 @@ def fold_regressor(variables) -> List[Tuple[np.ndarray, np.ndarray]]:
     return layers
 
 
+class UnitDecoder:
+    """x -> the affine chain's output at the box point of unit coordinates u in [-1, 1]^n
+    (clipped), written into a caller's array: the rollout's decoding, every step.
+
+    Why folded: a step has about 150 us, and each NumPy or MuJoCo call costs 0.5-1.3 us
+    whatever its size. The box's affine map goes into the first layer, every bias into
+    its layer's matrix (the input vector ends in a constant 1), and the output's affine
+    map into the last layer, so `layers` dense layers with ReLU between them cost one
+    clip, `layers` matrix-vector products and `layers - 1` ReLUs. The sums differ from
+    the unfolded chain's in the last bits only; all of them are MuJoCo's, so the result
+    is the same on every CPU (synergy_suite.portable).
+    """
+
+    def __init__(self, layers, low, high, out_scale=None, out_shift=None):
+        layers = [(np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in layers]
+        low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
+        half = 0.5 * (high - low)
+        w, b = layers[0]
+        layers[0] = (w * half[:, None], b + portable.matvec(w.T, low + half))
+        w, b = layers[-1]
+        scale = np.ones(w.shape[1]) if out_scale is None else np.asarray(out_scale, np.float64)
+        shift = np.zeros(w.shape[1]) if out_shift is None else np.asarray(out_shift, np.float64)
+        layers[-1] = (w * scale[None, :], b * scale + shift)
+        # Row i of each matrix: output i's weights, then its bias.
+        self._rows = [np.ascontiguousarray(np.concatenate([w.T, b[:, None]], axis=1))
+                      for w, b in layers]
+        self._inputs = [np.ones(w.shape[0] + 1) for w, _ in layers]  # each ends in 1.0
+        self._heads = [x[:-1] for x in self._inputs]  # views: where each input is written
+        self._zeros = [np.zeros(len(head)) for head in self._heads[1:]]
+        self._steps = list(zip(self._rows[:-1], self._inputs[:-1], self._heads[1:],
+                               self._zeros))
+
+    @property
+    def shape(self):
+        return (len(self._heads[0]), self._rows[-1].shape[0])
+
+    def into(self, unit: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The output for `unit` ((n,) float64) written into `out` ((m,) contiguous
+        float64); no allocation, no checks."""
+        _clip(unit, -1.0, 1.0, out=self._heads[0])
+        for rows, x, hidden, zero in self._steps:
+            mujoco.mju_mulMatVec(hidden, rows, x)
+            np.maximum(hidden, zero, out=hidden)
+        mujoco.mju_mulMatVec(out, self._rows[-1], self._inputs[-1])
+        return out
+
+
 class SynergyDecoder:
     """z -> 22 finger joint angles, and PCA coefficients -> joint angles."""
 
@@ -54,8 +107,6 @@ class SynergyDecoder:
         self.layers = [(np.asarray(w, np.float32), np.asarray(b, np.float32))
                        for w, b in layers]
         self._dense = [portable.Dense(w, b) for w, b in self.layers]
-        # One buffer per hidden layer for the rollout's one latent per step.
-        self._hidden = [np.empty(d.shape[1]) for d in self._dense[:-1]]
         self._eigengrasps = portable.Dense(pca_components, pca_mean)
         self.z_low, self.z_high = np.asarray(z_low, np.float64), np.asarray(z_high, np.float64)
         self.joint_mean = np.asarray(joint_mean, np.float64)
@@ -86,27 +137,27 @@ class SynergyDecoder:
         return self._fingerprint
 
     def joint_angles(self, z) -> np.ndarray:
-        """R(z) for one latent (z_dim,) or a batch (B, z_dim)."""
+        """R(z) for one latent (z_dim,) or a batch (B, z_dim), layer by layer as the
+        regressor computes it. A rollout decodes through a `unit_joint_angles()`."""
         x = np.asarray(z, np.float64)
-        if x.shape == (self.z_dim,):
-            return self.joint_angles_of_one(np.ascontiguousarray(x))
         for dense in self._dense[:-1]:
             x = np.maximum(dense(x), 0.0)
         return self._dense[-1](x) * self.joint_std + self.joint_mean
 
-    def joint_angles_of_one(self, z: np.ndarray) -> np.ndarray:
-        """R(z) for one contiguous float64 latent (z_dim,), unchecked: the rollout's
-        case, every step, with no allocation but the result."""
-        x = z
-        for dense, buffer in zip(self._dense, self._hidden):
-            x = np.maximum(dense.into(buffer, x), 0.0, out=buffer)
-        out = self._dense[-1].into(np.empty(len(self.joint_mean)), x)
-        out *= self.joint_std
-        out += self.joint_mean
-        return out
-
     def eigengrasp_angles(self, coefficients) -> np.ndarray:
         return self._eigengrasps(coefficients)
+
+    def unit_joint_angles(self, minus=None) -> UnitDecoder:
+        """A rollout's decoder (its own buffers): unit coordinates u -> R(z) at
+        z = z_low + (u + 1) / 2 (z_high - z_low), less `minus` (22,) if given."""
+        shift = self.joint_mean if minus is None else self.joint_mean - np.asarray(minus)
+        return UnitDecoder(self.layers, self.z_low, self.z_high, self.joint_std, shift)
+
+    def unit_eigengrasp_angles(self) -> UnitDecoder:
+        """A rollout's decoder: unit coordinates -> the eigengrasps' angles at the
+        coefficients' box point."""
+        return UnitDecoder([(self.pca_components, self.pca_mean)], self.pca_low,
+                           self.pca_high)
 
     def save(self, path):
         from synergy_suite import fileio

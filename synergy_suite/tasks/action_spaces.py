@@ -16,6 +16,7 @@ import abc
 import math
 from typing import Dict, Optional, Sequence, Type
 
+import mujoco
 import numpy as np
 from dm_env import specs
 
@@ -128,11 +129,6 @@ class JointActionSpace(ActionSpace):
 ARM_AND_WRIST = 8  # the first 8 actuators: arm mount (6) and wrist (2)
 
 
-def _scale(action, low, high):
-    """[-1, 1] (clipped) -> [low, high]."""
-    return low + (_clip(action, -1.0, 1.0) + 1.0) * 0.5 * (high - low)
-
-
 class _SynergyBase(ActionSpace):
     """Shared by the synergy spaces: [synergy coordinates..., arm and wrist (8)]."""
 
@@ -144,7 +140,6 @@ class _SynergyBase(ActionSpace):
         directory = (decoder_lib.default_bundle_dir(object_name) if synergy_dir is None
                      else _bundle_in(synergy_dir, object_name))
         self.decoder = decoder_lib.load_decoder(directory, object_name)
-        self._z_span = self.decoder.z_high - self.decoder.z_low
         self.bundle_dir = directory
         super().__init__(control_ranges, actuator_names)
         self._finger_low = self._low[ARM_AND_WRIST:]
@@ -152,6 +147,7 @@ class _SynergyBase(ActionSpace):
         self._arm_mid = self._mid[:ARM_AND_WRIST].copy()
         self._arm_half_range = self._half_range[:ARM_AND_WRIST].copy()
         self._open = np.clip(0.0, self._finger_low, self._finger_high)  # DAPG's open hand
+        self._synergy_size = self.synergy_size  # read every step: a plain attribute
 
     synergy_size: int
 
@@ -161,14 +157,16 @@ class _SynergyBase(ActionSpace):
         return specs.BoundedArray(shape=(len(names),), dtype=np.float64, minimum=-1.0,
                                   maximum=1.0, name="\t".join(names))
 
-    def _fingers(self, synergy_action) -> np.ndarray:
-        """22 finger joint targets from the synergy part of the action."""
+    def _fingers_into(self, synergy_action: np.ndarray, out: np.ndarray) -> None:
+        """The 22 finger joint targets of the synergy part of the action (float64),
+        before clipping to their ranges, written into `out` (22,)."""
         raise NotImplementedError
 
     def finger_targets(self, synergy_action) -> np.ndarray:
         """The 22 finger controls this synergy action commands (inside their ranges)."""
-        return np.clip(self._fingers(np.asarray(synergy_action, np.float64)),
-                       self._finger_low, self._finger_high)
+        fingers = np.empty(len(self._finger_low))
+        self._fingers_into(np.asarray(synergy_action, np.float64), fingers)
+        return _clip(fingers, self._finger_low, self._finger_high, out=fingers)
 
     @property
     def open_fingers(self) -> np.ndarray:
@@ -186,12 +184,13 @@ class _SynergyBase(ActionSpace):
         return control
 
     def control_into(self, action, out):
-        k = self.synergy_size
-        arm = _clip(action[k:], -1.0, 1.0)
+        k = self._synergy_size
+        arm = _clip(action[k:], -1.0, 1.0, out=out[:ARM_AND_WRIST])
         arm *= self._arm_half_range
-        np.add(self._arm_mid, arm, out=out[:ARM_AND_WRIST])
-        _clip(self._fingers(action[:k]), self._finger_low, self._finger_high,
-              out=out[ARM_AND_WRIST:])
+        arm += self._arm_mid
+        fingers = out[ARM_AND_WRIST:]
+        self._fingers_into(action[:k], fingers)
+        _clip(fingers, self._finger_low, self._finger_high, out=fingers)
 
 
 def _bundle_in(synergy_dir, object_name):
@@ -213,17 +212,12 @@ class SynergyActionSpace(_SynergyBase):
     def synergy_size(self):
         return self.decoder.z_dim
 
-    def _latent(self, a):
-        """_scale into the latent box, in place on one fresh array (the same sums)."""
-        z = _clip(a, -1.0, 1.0)
-        z += 1.0
-        z *= 0.5
-        z *= self._z_span
-        z += self.decoder.z_low
-        return z
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._grasp_of = self.decoder.unit_joint_angles()
 
-    def _fingers(self, synergy_action):
-        return self.decoder.joint_angles_of_one(self._latent(synergy_action))
+    def _fingers_into(self, synergy_action, out):
+        self._grasp_of.into(synergy_action, out)
 
 
 GRIP_SQUEEZE = 1.5  # rad past the grasp pose at grip +1: the grasp synthesizer's squeeze
@@ -244,14 +238,25 @@ class SynergyGripActionSpace(SynergyActionSpace):
     def synergy_size(self):
         return self.decoder.z_dim + 1
 
-    def _fingers(self, synergy_action):
-        grip = min(max(float(synergy_action[-1]), -1.0), 1.0)
-        grasp = self.decoder.joint_angles_of_one(self._latent(synergy_action[:-1]))
-        away = grasp - self._open
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._away_of = self.decoder.unit_joint_angles(minus=self._open)  # R(z) - open
+        self._away, self._flexed = np.empty(len(self._open)), np.empty(len(self._open))
+        self._deadband = np.full(len(self._open), _GRIP_DEADBAND)  # arrays clip faster
+        self._minus_deadband = -self._deadband
+
+    def _fingers_into(self, synergy_action, out):
+        grip = synergy_action.item(-1)
+        grip = -1.0 if grip < -1.0 else 1.0 if grip > 1.0 else grip
+        away = self._away_of.into(synergy_action[:-1], self._away)
         if grip <= 0.0:
-            return self._open + (1.0 + grip) * away
-        flexed = np.sign(away) * (np.abs(away) > _GRIP_DEADBAND)
-        return grasp + grip * GRIP_SQUEEZE * flexed
+            mujoco.mju_addScl(out, self._open, away, 1.0 + grip)
+            return
+        # sign(away) where |away| > the deadband, else 0: the sign of what lies beyond it
+        flexed = _clip(away, self._minus_deadband, self._deadband, out=self._flexed)
+        np.sign(np.subtract(away, flexed, out=flexed), out=flexed)
+        mujoco.mju_addScl(out, away, flexed, grip * GRIP_SQUEEZE)
+        out += self._open
 
 
 class EigengraspActionSpace(_SynergyBase):
@@ -263,9 +268,12 @@ class EigengraspActionSpace(_SynergyBase):
     def synergy_size(self):
         return len(self.decoder.pca_components)
 
-    def _fingers(self, synergy_action):
-        return self.decoder.eigengrasp_angles(
-            _scale(synergy_action, self.decoder.pca_low, self.decoder.pca_high))
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._angles_of = self.decoder.unit_eigengrasp_angles()
+
+    def _fingers_into(self, synergy_action, out):
+        self._angles_of.into(synergy_action, out)
 
 
 ACTION_SPACES: Dict[str, Type[ActionSpace]] = {

@@ -48,6 +48,13 @@ def test_an_exported_run_is_scored_by_eval_as_it_was(tmp_path):
     with open(os.path.join(folder, "check.json")) as f:
         checked = json.load(f)
     assert checked["successes"] == final["successes"][:4]  # its final episodes, replayed
+    with open(os.path.join(folder, "check.json"), "w") as f:  # as if made by other sums
+        json.dump(dict(checked, returns=[0.0] * 4), f)
+    assert shipped.recheck("relocate_apple_joints", root=tmp_path / "shipped") == checked
+    with open(os.path.join(folder, "check.json")) as f:
+        assert json.load(f) == checked
+    with pytest.raises(ValueError, match="no shipped policy 'relocate_mug_joints'"):
+        shipped.recheck("relocate_mug_joints", root=tmp_path / "shipped")
     assert os.path.getsize(os.path.join(folder, "checkpoint.pkl")) < 100_000
     state = training.load_checkpoint(os.path.join(folder, "checkpoint.pkl"))
     assert training.config_from_dict(state["config"]) == config and state["learner"] == {}

@@ -70,12 +70,31 @@ def test_numpy_decoder_reproduces_the_regressor(tmp_path):
     z = np.random.default_rng(3).uniform(-1, 2, (16, 4))
     np.testing.assert_allclose(numpy_decoder.joint_angles(z), bundle.joint_angles(z),
                                atol=2e-5)
-    # The rollout's one latent at a time (its own buffers) gives the batch's bits.
+    # One latent at a time gives the batch's bits.
     np.testing.assert_array_equal(np.array([numpy_decoder.joint_angles(zi) for zi in z]),
                                   numpy_decoder.joint_angles(z))
     c = np.random.default_rng(4).uniform(-1, 1, 4)
     np.testing.assert_allclose(numpy_decoder.eigengrasp_angles(c),
                                bundle.eigengrasps.decode(c))
+    # The rollout's folded decoders, from unit coordinates (clipped) to the box point's
+    # angles: the same maps up to rounding, written into the caller's array.
+    unit = np.random.default_rng(5).uniform(-1.3, 1.3, (16, 4))
+    inside = (np.clip(unit, -1, 1) + 1) / 2
+    out = np.empty((16, 22))
+    joints = numpy_decoder.unit_joint_angles()
+    for u, row in zip(unit, out):
+        assert joints.into(u, row) is row
+    z_box = numpy_decoder.z_low + inside * (numpy_decoder.z_high - numpy_decoder.z_low)
+    np.testing.assert_allclose(out, numpy_decoder.joint_angles(z_box), rtol=0, atol=1e-12)
+    offset = np.linspace(-1, 1, 22)
+    np.testing.assert_allclose(numpy_decoder.unit_joint_angles(minus=offset).into(
+        unit[0], np.empty(22)), out[0] - offset, rtol=0, atol=1e-12)
+    eigengrasps = numpy_decoder.unit_eigengrasp_angles()
+    for u, row in zip(unit, out):
+        eigengrasps.into(u, row)
+    c_box = numpy_decoder.pca_low + inside * (numpy_decoder.pca_high - numpy_decoder.pca_low)
+    np.testing.assert_allclose(out, numpy_decoder.eigengrasp_angles(c_box), rtol=0,
+                               atol=1e-12)
 
 
 @pytest.mark.heavy

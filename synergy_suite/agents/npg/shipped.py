@@ -97,6 +97,23 @@ def export(workdir: str, root=DIR, check_episodes: int = 4) -> str:
         trained_by=command, iteration=state["iteration"],
         note="the default recipe's run, if the config in checkpoint.pkl is that recipe's"),
         indent=1).encode())
-    atomic_write(str(folder / CHECK_NAME),
-                 json.dumps(check(str(folder), check_episodes), indent=1).encode())
+    _write_check(folder, check_episodes)
     return str(folder)
+
+
+def recheck(name: str, root=DIR) -> Dict:
+    """Replays a shipped policy's check anew and records it (check.json), for a change
+    that moves the arithmetic of its rollouts on purpose; returns the new check."""
+    folder = pathlib.Path(root) / name
+    if not (folder / CHECK_NAME).exists():
+        raise ValueError(f"no shipped policy {name!r} in {root}; shipped: "
+                         f"{', '.join(available(root)) or 'none'}")
+    with open(folder / CHECK_NAME) as f:
+        episodes = json.load(f)["episodes"]
+    return _write_check(folder, episodes)
+
+
+def _write_check(folder, episodes: int) -> Dict:
+    result = check(str(folder), episodes)
+    atomic_write(str(pathlib.Path(folder) / CHECK_NAME), json.dumps(result, indent=1).encode())
+    return result
