@@ -1,7 +1,9 @@
 """Shipped policies: a finished run exported small, scored by eval.py --pretrained."""
 
+import dataclasses
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -11,6 +13,7 @@ from synergy_suite.agents import executors
 from synergy_suite.agents.npg import builder, shipped, training
 from synergy_suite.agents.npg.config import recipe_config
 from synergy_suite.experts import search
+from synergy_suite.models import decoder
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -92,3 +95,22 @@ def test_every_shipped_policy_replays_its_check(name):
     replayed = shipped.check(folder, episodes)
     assert replayed["successes"] == recorded["successes"][:episodes]
     assert replayed["returns"] == pytest.approx(recorded["returns"][:episodes], rel=1e-6)
+
+
+def test_a_synergy_policy_ships_only_with_the_bundle_it_was_trained_with(tmp_path):
+    """A run that decoded through a bundle folder of its machine ships pointing at the
+    package's bundles, if the package's is that bundle; else a clear error."""
+    same = tmp_path / "same" / "apple_z4"
+    shutil.copytree(decoder.default_bundle_dir("apple"), same)
+    config = recipe_config("scratch", task="relocate_apple", action_space="synergy",
+                           synergy_dir=str(same.parent))
+    fingerprint = decoder.load_decoder(same).fingerprint
+    state = {"config": dataclasses.asdict(config), training.BUNDLE_KEY: fingerprint}
+    packaged = shipped.with_package_bundles(state, str(tmp_path))
+    assert packaged["config"]["synergy_dir"] == "" and state["config"]["synergy_dir"]
+    assert training.config_from_dict(packaged["config"]) == dataclasses.replace(
+        config, synergy_dir="")
+    other = dict(state, **{training.BUNDLE_KEY: "0123456789abcdef"})
+    with pytest.raises(ValueError, match="which the package does not ship.*"
+                                         "--export_pretrained"):
+        shipped.with_package_bundles(other, str(tmp_path))

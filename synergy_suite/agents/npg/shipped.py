@@ -83,6 +83,8 @@ def export(workdir: str, root=DIR, check_episodes: int = 4) -> str:
     if config.final_time_limit and not os.path.exists(os.path.join(workdir,
                                                                    training.FINAL_NAME)):
         raise ValueError(f"{workdir} has no {training.FINAL_NAME}: finish the run first")
+    if config.synergy_dir:
+        state = with_package_bundles(state, workdir)
     folder = pathlib.Path(root) / name_of(config.task, config.action_space)
     folder.mkdir(parents=True, exist_ok=True)
     stripped = dict(state, learner={}, history=state["history"][-1:])
@@ -99,6 +101,25 @@ def export(workdir: str, root=DIR, check_episodes: int = 4) -> str:
         indent=1).encode())
     _write_check(folder, check_episodes)
     return str(folder)
+
+
+def with_package_bundles(state: Dict, workdir: str) -> Dict:
+    """`state` with its config decoding through the package's synergy bundles (a
+    shipped policy cannot point at a folder of the machine it was trained on), or a
+    ValueError where the package's bundle is not the one the policy was trained with."""
+    packaged = dict(state, config=dict(state["config"], synergy_dir=""))
+    env = builder.make_env_factory(training.config_from_dict(packaged["config"]),
+                                   workdir)(seed=0)
+    try:
+        training.check_bundle(state, env, workdir)
+    except training.CheckpointError as e:
+        raise ValueError(
+            f"{workdir} decodes through the synergy bundle in {state['config']['synergy_dir']}"
+            f", which the package does not ship ({e}); ship that bundle first "
+            "(launch/build_synergy.py --export_pretrained)") from e
+    finally:
+        env.close()
+    return packaged
 
 
 def recheck(name: str, root=DIR) -> Dict:
