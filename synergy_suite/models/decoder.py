@@ -60,14 +60,24 @@ class UnitDecoder:
     clip, `layers` matrix-vector products and `layers - 1` ReLUs. The sums differ from
     the unfolded chain's in the last bits only; all of them are MuJoCo's, so the result
     is the same on every CPU (synergy_suite.portable).
+
+    With `width` > n the input vector holds `width` entries, u its first n and the rest
+    weighted zero: an action space clips a whole action into `inputs` once and reads
+    its other coordinates there too. Those entries must then be finite.
     """
 
-    def __init__(self, layers, low, high, out_scale=None, out_shift=None):
+    def __init__(self, layers, low, high, out_scale=None, out_shift=None, width=None):
         layers = [(np.asarray(w, np.float64), np.asarray(b, np.float64)) for w, b in layers]
         low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
         half = 0.5 * (high - low)
         w, b = layers[0]
-        layers[0] = (w * half[:, None], b + portable.matvec(w.T, low + half))
+        n = w.shape[0]
+        width = n if width is None else int(width)
+        if width < n:
+            raise ValueError(f"an input of {width} entries cannot hold {n} coordinates")
+        folded = np.zeros((width, w.shape[1]))
+        folded[:n] = w * half[:, None]
+        layers[0] = (folded, b + portable.matvec(w.T, low + half))
         w, b = layers[-1]
         scale = np.ones(w.shape[1]) if out_scale is None else np.asarray(out_scale, np.float64)
         shift = np.zeros(w.shape[1]) if out_shift is None else np.asarray(out_shift, np.float64)
@@ -77,22 +87,30 @@ class UnitDecoder:
                       for w, b in layers]
         self._inputs = [np.ones(w.shape[0] + 1) for w, _ in layers]  # each ends in 1.0
         self._heads = [x[:-1] for x in self._inputs]  # views: where each input is written
+        self._heads[0][:] = 0.0
+        self.inputs = self._heads[0]  # (width,): u, then whatever the caller keeps there
+        self._unit = self.inputs[:n]
         self._zeros = [np.zeros(len(head)) for head in self._heads[1:]]
         self._steps = list(zip(self._rows[:-1], self._inputs[:-1], self._heads[1:],
                                self._zeros))
+        self._last, self._last_input = self._rows[-1], self._inputs[-1]
 
     @property
     def shape(self):
-        return (len(self._heads[0]), self._rows[-1].shape[0])
+        return (len(self._unit), self._rows[-1].shape[0])
 
     def into(self, unit: np.ndarray, out: np.ndarray) -> np.ndarray:
         """The output for `unit` ((n,) float64) written into `out` ((m,) contiguous
         float64); no allocation, no checks."""
-        _clip(unit, -1.0, 1.0, out=self._heads[0])
+        _clip(unit, -1.0, 1.0, out=self._unit)
+        return self.from_inputs(out)
+
+    def from_inputs(self, out: np.ndarray) -> np.ndarray:
+        """The output for the unit coordinates already in `inputs` (inside [-1, 1])."""
         for rows, x, hidden, zero in self._steps:
             mujoco.mju_mulMatVec(hidden, rows, x)
             np.maximum(hidden, zero, out=hidden)
-        mujoco.mju_mulMatVec(out, self._rows[-1], self._inputs[-1])
+        mujoco.mju_mulMatVec(out, self._last, self._last_input)
         return out
 
 
@@ -147,17 +165,19 @@ class SynergyDecoder:
     def eigengrasp_angles(self, coefficients) -> np.ndarray:
         return self._eigengrasps(coefficients)
 
-    def unit_joint_angles(self, minus=None) -> UnitDecoder:
+    def unit_joint_angles(self, minus=None, width=None) -> UnitDecoder:
         """A rollout's decoder (its own buffers): unit coordinates u -> R(z) at
-        z = z_low + (u + 1) / 2 (z_high - z_low), less `minus` (22,) if given."""
+        z = z_low + (u + 1) / 2 (z_high - z_low), less `minus` (22,) if given; inputs
+        of `width` entries (UnitDecoder)."""
         shift = self.joint_mean if minus is None else self.joint_mean - np.asarray(minus)
-        return UnitDecoder(self.layers, self.z_low, self.z_high, self.joint_std, shift)
+        return UnitDecoder(self.layers, self.z_low, self.z_high, self.joint_std, shift,
+                           width=width)
 
-    def unit_eigengrasp_angles(self) -> UnitDecoder:
+    def unit_eigengrasp_angles(self, width=None) -> UnitDecoder:
         """A rollout's decoder: unit coordinates -> the eigengrasps' angles at the
         coefficients' box point."""
         return UnitDecoder([(self.pca_components, self.pca_mean)], self.pca_low,
-                           self.pca_high)
+                           self.pca_high, width=width)
 
     def save(self, path):
         from synergy_suite import fileio

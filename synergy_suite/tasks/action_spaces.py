@@ -147,7 +147,12 @@ class _SynergyBase(ActionSpace):
         self._arm_mid = self._mid[:ARM_AND_WRIST].copy()
         self._arm_half_range = self._half_range[:ARM_AND_WRIST].copy()
         self._open = np.clip(0.0, self._finger_low, self._finger_high)  # DAPG's open hand
-        self._synergy_size = self.synergy_size  # read every step: a plain attribute
+        # The decoder's input vector holds the whole clipped action: one clip per step
+        # serves the synergy coordinates, the grip and the arm.
+        self._decode = self._make_decoder(width=self._shape[0])
+        self._unit_action = self._decode.inputs
+        self._unit_synergy = self._unit_action[:self.synergy_size]
+        self._unit_arm = self._unit_action[self.synergy_size:]
 
     synergy_size: int
 
@@ -157,15 +162,21 @@ class _SynergyBase(ActionSpace):
         return specs.BoundedArray(shape=(len(names),), dtype=np.float64, minimum=-1.0,
                                   maximum=1.0, name="\t".join(names))
 
-    def _fingers_into(self, synergy_action: np.ndarray, out: np.ndarray) -> None:
-        """The 22 finger joint targets of the synergy part of the action (float64),
-        before clipping to their ranges, written into `out` (22,)."""
+    def _make_decoder(self, width: int):
+        """The UnitDecoder of this space's synergy coordinates, inputs `width` wide."""
         raise NotImplementedError
+
+    def _fingers_into(self, out: np.ndarray) -> None:
+        """The 22 finger joint targets of the clipped action in `_unit_action`, before
+        clipping to their ranges, written into `out` (22,)."""
+        self._decode.from_inputs(out)
 
     def finger_targets(self, synergy_action) -> np.ndarray:
         """The 22 finger controls this synergy action commands (inside their ranges)."""
+        self._unit_action[:] = 0.0  # the arm's entries: finite (their weights are zero)
+        _clip(np.asarray(synergy_action, np.float64), -1.0, 1.0, out=self._unit_synergy)
         fingers = np.empty(len(self._finger_low))
-        self._fingers_into(np.asarray(synergy_action, np.float64), fingers)
+        self._fingers_into(fingers)
         return _clip(fingers, self._finger_low, self._finger_high, out=fingers)
 
     @property
@@ -180,16 +191,17 @@ class _SynergyBase(ActionSpace):
 
     def to_control(self, action):
         control = np.empty(len(self._low))
-        self.control_into(action, control)
+        self.control_into(self.validate(action), control)
         return control
 
     def control_into(self, action, out):
-        k = self._synergy_size
-        arm = _clip(action[k:], -1.0, 1.0, out=out[:ARM_AND_WRIST])
-        arm *= self._arm_half_range
+        # Callers pass finite actions (validate): a NaN kept in the decoder's input
+        # would poison every later decode through its zero weights.
+        _clip(action, -1.0, 1.0, out=self._unit_action)
+        arm = np.multiply(self._unit_arm, self._arm_half_range, out=out[:ARM_AND_WRIST])
         arm += self._arm_mid
         fingers = out[ARM_AND_WRIST:]
-        self._fingers_into(action[:k], fingers)
+        self._fingers_into(fingers)
         _clip(fingers, self._finger_low, self._finger_high, out=fingers)
 
 
@@ -212,12 +224,8 @@ class SynergyActionSpace(_SynergyBase):
     def synergy_size(self):
         return self.decoder.z_dim
 
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._grasp_of = self.decoder.unit_joint_angles()
-
-    def _fingers_into(self, synergy_action, out):
-        self._grasp_of.into(synergy_action, out)
+    def _make_decoder(self, width):
+        return self.decoder.unit_joint_angles(width=width)
 
 
 GRIP_SQUEEZE = 1.5  # rad past the grasp pose at grip +1: the grasp synthesizer's squeeze
@@ -238,17 +246,16 @@ class SynergyGripActionSpace(SynergyActionSpace):
     def synergy_size(self):
         return self.decoder.z_dim + 1
 
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._away_of = self.decoder.unit_joint_angles(minus=self._open)  # R(z) - open
+    def _make_decoder(self, width):
         self._away, self._flexed = np.empty(len(self._open)), np.empty(len(self._open))
         self._deadband = np.full(len(self._open), _GRIP_DEADBAND)  # arrays clip faster
         self._minus_deadband = -self._deadband
+        self._grip_index = self.decoder.z_dim
+        return self.decoder.unit_joint_angles(minus=self._open, width=width)  # R(z) - open
 
-    def _fingers_into(self, synergy_action, out):
-        grip = synergy_action.item(-1)
-        grip = -1.0 if grip < -1.0 else 1.0 if grip > 1.0 else grip
-        away = self._away_of.into(synergy_action[:-1], self._away)
+    def _fingers_into(self, out):
+        grip = self._unit_action.item(self._grip_index)
+        away = self._decode.from_inputs(self._away)
         if grip <= 0.0:
             mujoco.mju_addScl(out, self._open, away, 1.0 + grip)
             return
@@ -268,12 +275,8 @@ class EigengraspActionSpace(_SynergyBase):
     def synergy_size(self):
         return len(self.decoder.pca_components)
 
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._angles_of = self.decoder.unit_eigengrasp_angles()
-
-    def _fingers_into(self, synergy_action, out):
-        self._angles_of.into(synergy_action, out)
+    def _make_decoder(self, width):
+        return self.decoder.unit_eigengrasp_angles(width=width)
 
 
 ACTION_SPACES: Dict[str, Type[ActionSpace]] = {

@@ -86,6 +86,11 @@ def test_numpy_decoder_reproduces_the_regressor(tmp_path):
         assert joints.into(u, row) is row
     z_box = numpy_decoder.z_low + inside * (numpy_decoder.z_high - numpy_decoder.z_low)
     np.testing.assert_allclose(out, numpy_decoder.joint_angles(z_box), rtol=0, atol=1e-12)
+    wide = numpy_decoder.unit_joint_angles(width=9)  # an action's other coordinates after z
+    wide.inputs[4:] = 0.7
+    np.testing.assert_allclose(wide.into(unit[0], np.empty(22)), out[0], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="an input of 3 entries cannot hold 4"):
+        numpy_decoder.unit_joint_angles(width=3)
     offset = np.linspace(-1, 1, 22)
     np.testing.assert_allclose(numpy_decoder.unit_joint_angles(minus=offset).into(
         unit[0], np.empty(22)), out[0] - offset, rtol=0, atol=1e-12)

@@ -81,3 +81,20 @@ def test_missing_bundles_and_unknown_spaces_are_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="unknown action space 'eigen'.*pca"):
         tasks.load("relocate_apple", action_space="eigen")
     assert set(SPACES) | {"joints"} == set(action_spaces.ACTION_SPACES)
+
+
+@pytest.mark.parametrize("space", SPACES)
+def test_decoding_does_not_depend_on_the_last_action(space):
+    """The decoder's input vector holds the whole clipped action; what an earlier action
+    left there (arm commands, a refused NaN) changes no later decoding."""
+    action_space = tasks.load("relocate_apple", seed=0, action_space=space).task.action_space
+    size = action_space.action_spec().shape[0] - 8
+    synergy = np.random.default_rng(1).uniform(-1, 1, size)
+    before = action_space.finger_targets(synergy)
+    action_space.to_control(np.full(size + 8, 0.9))
+    np.testing.assert_array_equal(action_space.finger_targets(synergy), before)
+    np.testing.assert_array_equal(action_space.to_control(np.r_[synergy, np.zeros(8)])[8:],
+                                  before)
+    with pytest.raises(ValueError, match="non-finite"):
+        action_space.to_control(np.full(size + 8, np.nan))
+    np.testing.assert_array_equal(action_space.finger_targets(synergy), before)
