@@ -89,6 +89,7 @@ class UnitDecoder:
         self._heads = [x[:-1] for x in self._inputs]  # views: where each input is written
         self._heads[0][:] = 0.0
         self.inputs = self._heads[0]  # (width,): u, then whatever the caller keeps there
+        self.input_vector = self._inputs[0]  # inputs and the constant 1 (read-only use)
         self._unit = self.inputs[:n]
         self._zeros = [np.zeros(len(head)) for head in self._heads[1:]]
         self._steps = list(zip(self._rows[:-1], self._inputs[:-1], self._heads[1:],

@@ -152,7 +152,13 @@ class _SynergyBase(ActionSpace):
         self._decode = self._make_decoder(width=self._shape[0])
         self._unit_action = self._decode.inputs
         self._unit_synergy = self._unit_action[:self.synergy_size]
-        self._unit_arm = self._unit_action[self.synergy_size:]
+        # The arm's commands from the same vector in one product: mid + u half per row
+        # (the same bits as the NumPy sums: the other terms are exact zeros).
+        self._arm_rows = np.zeros((ARM_AND_WRIST, len(self._decode.input_vector)))
+        arm_columns = np.arange(self.synergy_size, self.synergy_size + ARM_AND_WRIST)
+        self._arm_rows[np.arange(ARM_AND_WRIST), arm_columns] = self._arm_half_range
+        self._arm_rows[:, -1] = self._arm_mid
+        self._out = None  # the control array of the last call, and its two views
 
     synergy_size: int
 
@@ -198,9 +204,11 @@ class _SynergyBase(ActionSpace):
         # Callers pass finite actions (validate): a NaN kept in the decoder's input
         # would poison every later decode through its zero weights.
         _clip(action, -1.0, 1.0, out=self._unit_action)
-        arm = np.multiply(self._unit_arm, self._arm_half_range, out=out[:ARM_AND_WRIST])
-        arm += self._arm_mid
-        fingers = out[ARM_AND_WRIST:]
+        if out is not self._out:  # an environment passes the same array every step
+            self._out, self._out_arm, self._out_fingers = (
+                out, out[:ARM_AND_WRIST], out[ARM_AND_WRIST:])
+        mujoco.mju_mulMatVec(self._out_arm, self._arm_rows, self._decode.input_vector)
+        fingers = self._out_fingers
         self._fingers_into(fingers)
         _clip(fingers, self._finger_low, self._finger_high, out=fingers)
 
