@@ -96,10 +96,6 @@ class UnitDecoder:
                                self._zeros))
         self._last, self._last_input = self._rows[-1], self._inputs[-1]
 
-    @property
-    def shape(self):
-        return (len(self._unit), self._rows[-1].shape[0])
-
     def into(self, unit: np.ndarray, out: np.ndarray) -> np.ndarray:
         """The output for `unit` ((n,) float64) written into `out` ((m,) contiguous
         float64); no allocation, no checks."""
