@@ -64,7 +64,7 @@ env = tasks.load("relocate_flashlight", action_space="joints")
 model = env.physics.model
 print("model", hashlib.sha256(b"".join(np.ascontiguousarray(a).tobytes() for a in (
     model.body_mass, model.body_inertia, model.body_ipos, model.mesh_vert))).hexdigest())
-check = shipped.check(os.path.join(shipped.DIR, "relocate_apple_synergy"), 1)
+check = shipped.check(os.path.join(shipped.DIR, "relocate_apple_synergy_grip"), 1)
 print("episode", check["successes"], repr(check["returns"]))
 """
 
@@ -94,8 +94,8 @@ def test_a_shipped_policy_replays_to_the_bit_under_two_blas_kernels():
     parts) nor an episode (placement, IK, policy, R(z), physics) sees the difference,
     nor NumPy's own loops limited to AVX2 where the CPU has AVX-512 (as on an AVX2
     machine; NumPy's SSE-only baseline, for CPUs before AVX2, gives other bits)."""
-    if "relocate_apple_synergy" not in shipped.available():
-        pytest.skip("the apple's synergy policy does not ship")
+    if "relocate_apple_synergy_grip" not in shipped.available():
+        pytest.skip("the apple's synergy_grip policy does not ship")
     haswell = _episode_under("Haswell")
     nehalem = _episode_under("Nehalem", numpy_disabled="X86_V4 AVX512_ICL AVX512_SPR")
     if haswell[0] == nehalem[0]:
