@@ -45,7 +45,7 @@ import synergy_suite  # noqa: F401  picks MUJOCO_GL before dm_control loads
 from synergy_suite import cli, evaluation, tasks
 from synergy_suite.tasks import physics, relocate
 from synergy_suite.fileio import atomic_write
-from synergy_suite.agents.npg import acting, builder
+from synergy_suite.agents.npg import acting, builder, config as config_lib
 from synergy_suite.models import on_demand
 
 _TASK = flags.DEFINE_string("task", "relocate_flashlight",
@@ -56,8 +56,8 @@ _POLICY = flags.DEFINE_enum("policy", "random", ["random", "zero", "home", "scri
                             "Policy.")
 _ACTION_SPACE = flags.DEFINE_enum(
     "action_space", None, list(tasks.ACTION_SPACES), "Action space of --task: default "
-    "train.py's, synergy (joints for --policy=home, and for a --mesh without a synergy "
-    "space). A checkpoint brings its own.")
+    f"train.py's, {config_lib.TrainConfig.action_space} (joints for --policy=home, and for "
+    "a --mesh without a synergy space). A checkpoint brings its own.")
 _SYNERGY_DIR = flags.DEFINE_string(
     "synergy_dir", None, "Synergy bundles for --action_space (a bundle, or a folder of "
     "<object>_z4 bundles; default: the shipped ones). A --mesh's default: the one train.py "
@@ -95,7 +95,7 @@ _CHECKPOINT = flags.DEFINE_list("checkpoint", [], "NPG checkpoint.pkl files (or 
                                 "workdirs): evaluates each one's mean policy on its task.")
 _PRETRAINED = flags.DEFINE_bool(
     "pretrained", False, "Evaluate the policy shipped for --task and --action_space (default "
-    "synergy) as its run was scored: at its final horizon, its plan re-grasping as then, "
+    f"{config_lib.TrainConfig.action_space}) as its run was scored: at its final horizon, its plan re-grasping as then, "
     "on its final evaluation's episodes (so --episodes=100 gives its final.json figure).")
 _TEACHER_OF = flags.DEFINE_list("teacher_of", [], "Training runs' workdirs: evaluates the "
                                 "scripted plan each one's teacher chose (teacher.json; never "
@@ -274,7 +274,8 @@ def _shipped_run():
         raise app.UsageError("--pretrained evaluates a shipped policy of --task: without "
                              "--checkpoint, --teacher_of or --mesh")
     try:
-        run = shipped.path_of(_TASK.value, _ACTION_SPACE.value or "synergy")
+        run = shipped.path_of(_TASK.value,
+                               _ACTION_SPACE.value or config_lib.TrainConfig.action_space)
     except ValueError as e:
         raise app.UsageError(str(e)) from e
     config = _run_config(run)[0]
@@ -337,7 +338,7 @@ def _evaluations():
     except (ValueError, tasks.MeshError) as e:
         raise app.UsageError(str(e)) from e
     default_space = ("joints" if _POLICY.value == "home" or (
-        mesh is not None and not synergy_dir) else "synergy")
+        mesh is not None and not synergy_dir) else config_lib.TrainConfig.action_space)
     space = _ACTION_SPACE.value or default_space
     if mesh is not None and space != "joints" and not synergy_dir:
         raise app.UsageError(

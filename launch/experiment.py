@@ -41,7 +41,8 @@ _OBJECTS = flags.DEFINE_list("objects", list(objects.NAMES), "Objects (with --me
                              "--objects: the mesh alone).")
 _MESH_OBJECT = cli.define_mesh_flags()
 _OBJECT_BUILD = cli.define_object_build_flags()
-_SPACES = flags.DEFINE_list("action_spaces", ["synergy", "joints"], "Action spaces.")
+_SPACES = flags.DEFINE_list("action_spaces", list(experiment.ExperimentConfig.action_spaces),
+                            "Action spaces.")
 _SEEDS = flags.DEFINE_list("seeds", ["0", "1", "2"], "Seeds.")
 _NUM_ACTORS = flags.DEFINE_integer("num_actors", 2, "Actor processes.")
 _SYNERGY_DIR = flags.DEFINE_string("synergy_dir", "", "Synergy bundles (default: shipped).")

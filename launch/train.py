@@ -2,7 +2,7 @@
 
     python launch/train.py --task=relocate_flashlight
     python launch/train.py --task=relocate_apple --action_space=joints --seed=1
-    python launch/train.py --task=relocate_apple --recipe=scratch    # the paper's NPG
+    python launch/train.py --task=relocate_apple --recipe=scratch --action_space=synergy  # the paper
     python launch/train.py --task=relocate_apple --recipe=dapg       # demonstrations
     python launch/train.py --task=relocate_apple --recipe=curriculum # acts alone
     python launch/train.py --executor=ray --ray_address=auto --num_actors=64
@@ -44,9 +44,11 @@ _RECIPE = flags.DEFINE_enum(
 _TASK = flags.DEFINE_string("task", "relocate_flashlight", f"One of {', '.join(tasks.ALL)}.")
 _MESH_OBJECT = cli.define_mesh_flags()
 _ACTION_SPACE = flags.DEFINE_enum(
-    "action_space", "synergy", ["synergy", "synergy_grip", "pca", "joints"],
-    "synergy: z + arm/wrist, fingers = R(z) (the paper's method); synergy_grip: plus a "
-    "grip from the open hand (-1) through R(z) (0) to a squeeze past it (+1); pca: 4 eigengrasps + arm/wrist; joints: 30 actuator commands.")
+    "action_space", config_lib.TrainConfig.action_space,
+    ["synergy_grip", "synergy", "pca", "joints"],
+    "synergy_grip (the default): z + a grip from the open hand (-1) through R(z) (0) to a "
+    "squeeze past it (+1) + arm/wrist; synergy: the paper's, z + arm/wrist, fingers = R(z); "
+    "pca: 4 eigengrasps + arm/wrist; joints: 30 actuator commands.")
 _SYNERGY_DIR = flags.DEFINE_string("synergy_dir", "", "Synergy bundles (a bundle or a folder "
                                    "of <object>_z4 bundles); default: the shipped ones.")
 _OBJECT_BUILD = cli.define_object_build_flags()

@@ -41,7 +41,7 @@ class ExperimentConfig:
     recipe: str = config_lib.DEFAULT_RECIPE
     # Built-in object names, or tasks.MeshObject descriptions of a user's meshes.
     objects: Sequence[Union[str, MeshObject]] = objects.NAMES
-    action_spaces: Sequence[str] = ("synergy", "joints")
+    action_spaces: Sequence[str] = (config_lib.TrainConfig.action_space, "joints")
     seeds: Sequence[int] = (0, 1, 2)
     num_actors: int = 2
     executor: str = "process"
@@ -149,6 +149,14 @@ def load_history(run_dir: str) -> List[Dict[str, float]]:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
+def paper_space(space: str, spaces: Sequence[str]) -> Optional[str]:
+    """The paper's column beside `space`: its own, or, for the grip space, the paper's
+    synergy space when that is not run beside it; None where the paper has none."""
+    if space in ("joints", "synergy"):
+        return space
+    return "synergy" if space == "synergy_grip" and "synergy" not in spaces else None
+
+
 def table2(config: ExperimentConfig, results: List[Dict]) -> str:
     """Markdown: success % mean +- std over seeds, ours beside the paper's."""
     c = config.example
@@ -164,8 +172,9 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
              + (f", {c.demo_episodes} demonstrations" if c.demo_episodes else "")
              + f", {c.contact_cone} friction cones; seeds {list(config.seeds)}. Paper: from "
              "scratch, 5000 x 200 x 1000 (10^9 steps), 3 seeds.", ""]
+    paper = {a: paper_space(a, config.action_spaces) for a in config.action_spaces}
     header = "| object | " + " | ".join(
-        f"{a} (ours) | {a} (paper)" if a in ("joints", "synergy") else f"{a} (ours)"
+        f"{a} (ours) | {paper[a]} (paper)" if paper[a] else f"{a} (ours)"
         for a in config.action_spaces) + " |"
     lines += [header, "|---" * (header.count("|") - 1) + "|"]
     means = {a: [] for a in config.action_spaces}
@@ -179,8 +188,8 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
                 cells.append(f"{np.mean(rates):.1f} ± {np.std(rates):.1f} (n={len(rates)})")
             else:
                 cells.append("not run")
-            if space in ("joints", "synergy"):
-                mean, std = PAPER_TABLE2.get(name, {}).get(space, (None, None))
+            if paper[space]:
+                mean, std = PAPER_TABLE2.get(name, {}).get(paper[space], (None, None))
                 cells.append("—" if mean is None else f"{mean:.2f} ± {std:.2f}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     paper_mean = {s: np.mean([PAPER_TABLE2[o][s][0] for o in PAPER_TABLE2])
@@ -188,8 +197,8 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
     cells = []
     for space in config.action_spaces:
         cells.append(f"{np.mean(means[space]):.1f}" if means[space] else "—")
-        if space in paper_mean:
-            cells.append(f"{paper_mean[space]:.2f}")
+        if paper[space]:
+            cells.append(f"{paper_mean[paper[space]]:.2f}")
     lines.append("| **mean** | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

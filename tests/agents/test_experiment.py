@@ -145,3 +145,20 @@ def test_a_users_mesh_runs_in_an_experiment_beside_a_built_in(tmp_path):
     assert rows["| juice_box"].endswith(
         f"{100 * results[1]['success_rate']:.1f} ± 0.0 (n=1) | — |")  # no paper figure
     assert "85.33 ± 6.03" in rows["| apple"]
+
+
+def test_the_paper_column_stands_beside_the_grip_space_unless_its_own_is_run():
+    results = [dict(object="apple", action_space=space, success_rate=rate)
+               for space, rate in (("synergy_grip", 0.5), ("synergy", 0.25), ("joints", 1.0))]
+    alone = dataclasses.replace(CONFIG, action_spaces=("synergy_grip", "joints"))
+    header, _, row, mean = experiment.table2(alone, results).splitlines()[2:6]
+    assert header == ("| object | synergy_grip (ours) | synergy (paper) | joints (ours) "
+                      "| joints (paper) |")
+    assert row == "| apple | 50.0 ± 0.0 (n=1) | 93.66 ± 2.08 | 100.0 ± 0.0 (n=1) | 85.33 ± 6.03 |"
+    assert mean == "| **mean** | 50.0 | 88.39 | 100.0 | 50.67 |"
+    beside = dataclasses.replace(CONFIG, action_spaces=("synergy_grip", "synergy", "pca"))
+    header, _, row = experiment.table2(beside, results).splitlines()[2:5]
+    assert header == ("| object | synergy_grip (ours) | synergy (ours) | synergy (paper) "
+                      "| pca (ours) |")
+    assert row == "| apple | 50.0 ± 0.0 (n=1) | 25.0 ± 0.0 (n=1) | 93.66 ± 2.08 | not run |"
+    assert experiment.ExperimentConfig().action_spaces == ("synergy_grip", "joints")

@@ -76,7 +76,7 @@ def test_an_exported_run_is_scored_by_eval_as_it_was(tmp_path):
          "--task=relocate_hammer"], cwd=ROOT, capture_output=True, text=True,
         env=dict(os.environ, SYNERGY_SUITE_POLICIES=str(tmp_path / "shipped")))
     assert missing.returncode == 2
-    assert "no shipped policy for relocate_hammer in the synergy space; shipped: " \
+    assert "no shipped policy for relocate_hammer in the synergy_grip space; shipped: " \
            "relocate_apple_joints" in missing.stderr
 
 

@@ -71,7 +71,9 @@ class TrainConfig:
     # A user's mesh (tasks.MeshObject, picklable: each actor builds its own prop); the
     # task is then its `task_name`. None: `task` is a registered task.
     mesh: Optional[object] = None
-    action_space: str = "synergy"  # the paper's method; "joints" is its standard DRL
+    # A synergy space (the paper's method), with the grip that opens the hand to approach
+    # and squeezes it to hold; "synergy" is the paper's own, "joints" its standard DRL.
+    action_space: str = "synergy_grip"
     synergy_dir: str = ""  # "" = the shipped synergy bundles
     seed: int = 0
     iterations: int = 1000
