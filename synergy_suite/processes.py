@@ -32,11 +32,17 @@ def stop_pool(pool: concurrent.futures.ProcessPoolExecutor, terminate: bool = Fa
         pool.shutdown(wait=True, cancel_futures=True)
         return
     processes = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.terminate()
     for process in processes:
         process.join(timeout=10)
+    # The pool's manager thread closes its wake-up pipe when it sees the workers gone;
+    # concurrent.futures' exit hook writes to that pipe, and if the two race the exit
+    # prints an "OSError: Bad file descriptor" traceback. Wait for the thread first.
+    if manager is not None:
+        manager.join(timeout=10)
 
 
 def _no_setup():
