@@ -85,7 +85,7 @@ def test_an_exported_run_is_scored_by_eval_as_it_was(tmp_path):
 def test_every_shipped_policy_replays_its_check(name):
     """Each policy in the package on the first episodes its run was scored on: the same
     success and return as when it shipped (same seeds, deterministic policy). Two of the
-    recorded episodes: each is 1000 steps of plan and policy, and twelve policies ship."""
+    recorded episodes: each is 1000 steps of plan and policy, and thirteen policies ship."""
     if name == "none shipped":
         pytest.skip("no policy ships")
     folder = os.path.join(shipped.DIR, name)
