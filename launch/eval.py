@@ -95,8 +95,9 @@ _CHECKPOINT = flags.DEFINE_list("checkpoint", [], "NPG checkpoint.pkl files (or 
                                 "workdirs): evaluates each one's mean policy on its task.")
 _PRETRAINED = flags.DEFINE_bool(
     "pretrained", False, "Evaluate the policy shipped for --task and --action_space (default "
-    f"{config_lib.TrainConfig.action_space}) as its run was scored: at its final horizon, its plan re-grasping as then, "
-    "on its final evaluation's episodes (so --episodes=100 gives its final.json figure).")
+    f"{config_lib.TrainConfig.action_space}) as its run was scored: at its final horizon, "
+    "its plan re-grasping as then, on its final evaluation's episodes (so --episodes=100 "
+    "gives its final.json figure).")
 _TEACHER_OF = flags.DEFINE_list("teacher_of", [], "Training runs' workdirs: evaluates the "
                                 "scripted plan each one's teacher chose (teacher.json; never "
                                 "re-chosen), on the run's task and action space.")

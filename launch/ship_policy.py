@@ -1,6 +1,6 @@
 """Ship a finished run's policy inside the package (what eval.py --pretrained scores).
 
-    python launch/ship_policy.py --workdir=runs/relocate_flashlight_synergy_seed0
+    python launch/ship_policy.py --workdir=runs/relocate_flashlight_synergy_grip_seed0
     python launch/ship_policy.py --recheck=relocate_lightbulb_synergy_grip   # or --recheck=all
 
 --recheck re-records a shipped policy's check (its first final-evaluation episodes,
