@@ -20,12 +20,9 @@ Rounds, each on fresh episodes, the arm always feeding its gravity forward:
 3. final: the `finalists` best run `final_episodes` more;
 4. horizon: every finalist with every closing duration runs `horizon_episodes` at
    the run's scoring horizon with its re-grasps (TrainConfig.final_time_limit and
-   final_retries). Why: the paper scores at 1000 steps, where a plan may try again, and which plan
-   gains most from that is not the 200-step winner;
-5. confirm: the `confirmed` best at the horizon run `confirm_episodes` more there;
-   the most successful over all its horizon episodes (then the highest mean return)
-   teaches. Why: the best of sixteen 24-episode scores is the luckiest as much as the
-   best, and more episodes for the few that lead take most of that luck out.
+   final_retries); the most successful (then the highest mean return) teaches.
+   Why: the paper scores at 1000 steps, where a plan may try again, and which plan
+   gains most from that is not the 200-step winner.
 Every episode is seeded from the run's seed with a salt of its own (tuning
 episodes: never the training or evaluation ones), so the choice is deterministic;
 it is kept in the workdir (`teacher.json`) with the env steps it cost. Until then
@@ -77,8 +74,6 @@ class Search:
     final_episodes: int = 24
     close_durations: Tuple[int, ...] = (20, 40)  # steps from close_at to carry_at
     horizon_episodes: int = 24
-    confirmed: int = 4  # 0: the horizon round's best teaches as scored
-    confirm_episodes: int = 48
 
     def __post_init__(self):
         if (len(self.levels) < 1 or self.screen_episodes < 1 or self.finalists < 1
@@ -88,9 +83,6 @@ class Search:
         if self.semifinalists < 0 or (self.semifinalists and self.semifinal_episodes < 1):
             raise ValueError("semifinalists must be >= 0, and a semifinal needs episodes; "
                              f"got {self.semifinalists} x {self.semifinal_episodes}")
-        if self.confirmed < 0 or (self.confirmed and self.confirm_episodes < 1):
-            raise ValueError("confirmed must be >= 0, and a confirmation needs episodes; "
-                             f"got {self.confirmed} x {self.confirm_episodes}")
         if not all(-1.0 <= v <= 1.0 for v in self.levels):
             raise ValueError(f"levels must lie in [-1, 1], got {self.levels}")
         if not self.grips or not all(0.0 <= g <= 1.0 for g in self.grips):
@@ -116,9 +108,7 @@ class Search:
             semifinalists=more(self.semifinalists) if self.semifinalists else 0,
             semifinal_episodes=more(self.semifinal_episodes), finalists=more(self.finalists),
             final_episodes=more(self.final_episodes),
-            horizon_episodes=more(self.horizon_episodes),
-            confirmed=more(self.confirmed) if self.confirmed else 0,
-            confirm_episodes=more(self.confirm_episodes))
+            horizon_episodes=more(self.horizon_episodes))
 
 
 SEARCH = Search()  # the recipe's
@@ -367,51 +357,14 @@ def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
         scored_at_horizon = [dict(plan=plan, close_duration=d, successes=successes,
                                   mean_return=mean_return)
                              for (plan, d), (successes, mean_return) in zip(jobs, scores)]
-        confirmed = confirm(horizon_env, scored_at_horizon, seed, search, retries, progress,
-                            horizon_factory, workers, journal)
-        best_at_horizon = max(enumerate(confirmed or scored_at_horizon), key=lambda t: (
+        best_at_horizon = max(enumerate(scored_at_horizon), key=lambda t: (
             t[1]["successes"], t[1]["mean_return"], -t[0]))[1]
         chosen.update(plan=best_at_horizon["plan"], horizon_trials=scored_at_horizon,
                       horizon=horizon, horizon_retries=retries)
-        if confirmed:
-            chosen.update(confirm_trials=confirmed)
-        at_horizon = (len(jobs) * search.horizon_episodes
-                      + len(confirmed) * search.confirm_episodes)
-        episodes += at_horizon
-        env_steps += at_horizon * horizon
+        episodes += len(jobs) * search.horizon_episodes
+        env_steps += len(jobs) * search.horizon_episodes * horizon
     chosen.update(episodes=episodes, env_steps=env_steps)
     return chosen
-
-
-def confirm(horizon_env, scored: List[Dict], seed: int, search: Search = SEARCH,
-            retries: int = 0, progress: bool = True, factory: Optional[Callable] = None,
-            workers: int = 1, journal: Optional[TrialJournal] = None) -> List[Dict]:
-    """The confirmation round (module docstring, 5) after the horizon trials `scored`
-    (dicts of plan, successes, mean_return): its `confirmed` best, best first, each with
-    `confirm_episodes` more at the horizon and its counts pooled over all of them."""
-    if not search.confirmed:
-        return []
-    ranked = _ranked([(t["successes"], t["mean_return"], i) for i, t in enumerate(scored)])
-    best = [scored[i] for _, _, i in ranked[:search.confirmed]]
-    seeds = seeding.episode_seeds(seed + _SELECTION_SALT, 4, search.confirm_episodes)
-    trials = _Trials(horizon_env, factory, workers, journal)
-    try:
-        more = trials.score([(t["plan"], seeds) for t in best],
-                            f"teacher search: confirm at {horizon_env.task.config.time_limit}",
-                            progress, retries)
-    except BaseException:
-        trials.close(terminate=True)
-        raise
-    trials.close()
-    pooled = []
-    for trial, (successes, mean_return) in zip(best, more):
-        episodes = search.horizon_episodes + search.confirm_episodes
-        pooled.append(dict(trial, horizon_successes=trial["successes"],
-                           confirm_successes=successes, successes=trial["successes"] + successes,
-                           mean_return=(trial["mean_return"] * search.horizon_episodes
-                                        + mean_return * search.confirm_episodes) / episodes,
-                           episodes=episodes))
-    return pooled
 
 
 def make_plan(workdir: Optional[str], env, name: str, seed: int, progress: bool = True,

@@ -212,9 +212,7 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     with open(workdir / "teacher.json") as f:
         chosen = json.load(f)
     assert chosen["env_steps"] > 0  # the teacher search ran, on a tenth of its budget
-    assert (chosen["search"]["finalists"], chosen["search"]["horizon_episodes"],
-            chosen["search"]["confirmed"], chosen["search"]["confirm_episodes"]) == (1, 2, 1, 5)
-    assert [t["episodes"] for t in chosen["confirm_trials"]] == [2 + 5]
+    assert (chosen["search"]["finalists"], chosen["search"]["horizon_episodes"]) == (1, 2)
     with open(workdir / training.FINAL_NAME) as f:
         final = json.load(f)
     assert (final["iteration"], final["episodes"], final["time_limit"], final["retries"],

@@ -15,7 +15,7 @@ from synergy_suite.experts import plans, search
 from synergy_suite.tasks import kinematics
 
 _TINY = search.Search(levels=(0.0, 1.0), grasp_depths=(0.0,), screen_episodes=1,
-                      semifinalists=0, finalists=2, final_episodes=1, confirmed=0)
+                      semifinalists=0, finalists=2, final_episodes=1)
 
 
 def _env(space, name="relocate_banana", time_limit=30):
@@ -66,8 +66,7 @@ def test_every_depth_is_a_geometry_of_its_own():
     ("grasp_depths", (-0.01,), "grasp_depths"), ("level_near", 0.0, "level_near"),
     ("semifinalists", -1, "semifinalists must be >= 0"),
     ("close_durations", (), "close_durations"), ("close_durations", (0,), "positive"),
-    ("finalists", 0, "at least one"), ("confirmed", -1, "confirmed must be >= 0"),
-    ("confirm_episodes", 0, "a confirmation needs episodes")])
+    ("finalists", 0, "at least one")])
 def test_a_bad_search_is_refused(field, value, message):
     with pytest.raises(ValueError, match=message):
         dataclasses.replace(search.SEARCH, **{field: value})
@@ -76,9 +75,8 @@ def test_a_bad_search_is_refused(field, value, message):
 def test_a_scaled_search_keeps_at_least_one_of_each_and_refuses_no_budget():
     quarter = search.SEARCH.scaled(0.25)
     assert (quarter.screen_episodes, quarter.semifinalists, quarter.semifinal_episodes,
-            quarter.finalists, quarter.final_episodes, quarter.horizon_episodes,
-            quarter.confirmed, quarter.confirm_episodes) == (1, 8, 2, 2, 6, 6, 1, 12)
-    assert dataclasses.replace(search.SEARCH, confirmed=0).scaled(0.5).confirmed == 0
+            quarter.finalists, quarter.final_episodes, quarter.horizon_episodes) == (
+        1, 8, 2, 2, 6, 6)
     assert quarter.levels == search.SEARCH.levels  # the same candidates
     assert search.SEARCH.scaled(1.0) == search.SEARCH
     assert search.SEARCH.scaled(0.001).finalists == 1
@@ -128,34 +126,6 @@ def test_the_horizon_round_scores_every_finalist_and_closing_at_its_horizon():
     seeds = search.seeding.episode_seeds(1 + search._SELECTION_SALT, 3, 2)
     assert search._score(long_env, plan, seeds) == (trials[1]["successes"],
                                                      pytest.approx(trials[1]["mean_return"]))
-
-
-def test_the_confirmation_round_pools_more_episodes_for_the_leaders_at_the_horizon():
-    env, long_env = _env("joints", "relocate_apple", 40), _env("joints", "relocate_apple", 60)
-    confirming = dataclasses.replace(_TINY, close_durations=(20, 30), horizon_episodes=2,
-                                     confirmed=2, confirm_episodes=3)
-    chosen = search.search_plan(env, seed=1, search=confirming, horizon_env=long_env,
-                                retries=2, progress=False)
-    trials, confirmed = chosen["horizon_trials"], chosen["confirm_trials"]
-    ranked = sorted(range(4), key=lambda i: (-trials[i]["successes"],
-                                             -trials[i]["mean_return"], i))
-    assert [c["plan"] for c in confirmed] == [trials[i]["plan"] for i in ranked[:2]]
-    seeds = search.seeding.episode_seeds(1 + search._SELECTION_SALT, 4, 3)
-    for c, i in zip(confirmed, ranked):
-        more = search._score(long_env, dataclasses.replace(
-            search.plan_from(c["plan"]), retries=2), seeds)
-        assert c["confirm_successes"] == more[0] and c["episodes"] == 5
-        assert c["horizon_successes"] == trials[i]["successes"]
-        assert c["successes"] == trials[i]["successes"] + more[0]
-        assert c["mean_return"] == pytest.approx(
-            (2 * trials[i]["mean_return"] + 3 * more[1]) / 5)
-    best = max(confirmed, key=lambda c: (c["successes"], c["mean_return"]))
-    assert chosen["plan"] == best["plan"]
-    rest = len(search.candidate_plans(env, confirming)) + 2
-    assert chosen["episodes"] == rest + 4 * 2 + 2 * 3
-    assert chosen["env_steps"] == rest * 40 + (4 * 2 + 2 * 3) * 60
-    # Without it, the horizon round's best teaches as scored (test above).
-    assert search.confirm(long_env, trials, 1, _TINY) == []
 
 
 def test_a_stopped_search_resumes_at_its_next_trial_and_chooses_the_same(tmp_path,
