@@ -29,14 +29,17 @@ READY_NAME = "ready.json"  # written last: the folder holds a finished bundle
 
 @dataclasses.dataclass(frozen=True)
 class OnDemandConfig:
-    """The settings of both stages: the command-line builders' defaults, at z = 4."""
+    """The settings of both stages: the command-line builders' defaults at z = 4, but
+    for the CNF's length. It trains 600 iterations, not build_synergy.py's 3,500: those
+    take about 40 min of 2 cores, most of a user's mesh's 90-min budget for the whole
+    pipeline."""
     target_grasps: int = 300
     max_attempts: int = 3000
     pilot_attempts: int = 30
     contact_clouds: int = 162
     haptic_pairs: int = 2730
     z_dim: int = 4
-    cnf: train_configs.CNFTrainConfig = train_configs.CNFTrainConfig()
+    cnf: train_configs.CNFTrainConfig = train_configs.CNFTrainConfig(iterations=600)
     regressor: train_configs.RegressorTrainConfig = train_configs.RegressorTrainConfig()
     seed: int = 0
     workers: int = 2  # grasp-synthesis processes; not part of the result
