@@ -13,19 +13,16 @@ the hand-tuned results once chose per object:
   aiming `grasp_depths` below the grasp centre;
 - in the synergy spaces, the grasp synergy the fingers close to (a grid of
   `levels` per coordinate), and in synergy_grip how far they grip (`grips`);
-- at the scoring horizon, the closing schedule (when the fingers start to close,
-  `close_delays` past the plan's close_at, and over how many steps) and the re-grasps.
+- at the scoring horizon, the closing schedule and the re-grasps.
 Rounds, each on fresh episodes, the arm always feeding its gravity forward:
 1. screen: every candidate runs `screen_episodes` at the training horizon;
 2. semifinal: the `semifinalists` best run `semifinal_episodes` more, ranked on all;
 3. final: the `finalists` best run `final_episodes` more;
-4. horizon: every finalist with every closing delay and duration runs
-   `horizon_episodes` at the run's scoring horizon with its re-grasps
-   (TrainConfig.final_time_limit and final_retries); the most successful (then the
-   highest mean return) teaches. Why: the paper scores at 1000 steps, where a plan
-   may try again, and which plan gains most from that is not the 200-step winner.
-   Why a delay: the palm is still 2-4 cm above its goal at close_at, and on a flat
-   object fingers that close early land on its top; on others waiting costs grasps.
+4. horizon: every finalist with every closing duration runs `horizon_episodes` at
+   the run's scoring horizon with its re-grasps (TrainConfig.final_time_limit and
+   final_retries); the most successful (then the highest mean return) teaches.
+   Why: the paper scores at 1000 steps, where a plan may try again, and which plan
+   gains most from that is not the 200-step winner.
 Every episode is seeded from the run's seed with a salt of its own (tuning
 episodes: never the training or evaluation ones), so the choice is deterministic;
 it is kept in the workdir (`teacher.json`) with the env steps it cost. Until then
@@ -76,7 +73,6 @@ class Search:
     finalists: int = 8
     final_episodes: int = 24
     close_durations: Tuple[int, ...] = (20, 40)  # steps from close_at to carry_at
-    close_delays: Tuple[int, ...] = (0, 15)  # steps the closing waits past close_at
     horizon_episodes: int = 24
 
     def __post_init__(self):
@@ -97,8 +93,6 @@ class Search:
             raise ValueError(f"level_near must lie in (0, 0.1) m, got {self.level_near}")
         if not self.close_durations or any(d < 1 for d in self.close_durations):
             raise ValueError(f"close_durations must be positive, got {self.close_durations}")
-        if not self.close_delays or any(d < 0 for d in self.close_delays):
-            raise ValueError(f"close_delays must be >= 0, got {self.close_delays}")
 
 
     def scaled(self, budget: float) -> "Search":
@@ -289,11 +283,9 @@ def plan_from(candidate: Dict):
     return plans.RelocatePlan(**fields)
 
 
-def _closing(candidate: Dict, duration: int, delay: int = 0) -> Dict:
-    """The candidate closing its fingers over `duration` steps, from `delay` steps past
-    its close_at."""
-    close_at = candidate["close_at"] + delay
-    return dict(candidate, close_at=close_at, carry_at=close_at + duration)
+def _closing(candidate: Dict, duration: int) -> Dict:
+    """The candidate closing its fingers over `duration` steps from its close_at."""
+    return dict(candidate, carry_at=candidate["close_at"] + duration)
 
 
 def _ranked(scored):
@@ -353,19 +345,18 @@ def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
         horizon = horizon_env.task.config.time_limit
         horizon_seeds = seeding.episode_seeds(seed + _SELECTION_SALT, 3,
                                               search.horizon_episodes)
-        jobs = [(_closing(f["plan"], d, wait), wait, d) for f in finals
-                for wait in search.close_delays for d in search.close_durations]
+        jobs = [(_closing(f["plan"], d), d) for f in finals for d in search.close_durations]
         trials = _Trials(horizon_env, horizon_factory, workers, journal)
         try:
-            scores = trials.score([(plan, horizon_seeds) for plan, _, _ in jobs],
+            scores = trials.score([(plan, horizon_seeds) for plan, _ in jobs],
                                   f"teacher search: {horizon} steps", progress, retries)
         except BaseException:
             trials.close(terminate=True)
             raise
         trials.close()
-        scored_at_horizon = [dict(plan=plan, close_delay=wait, close_duration=d,
-                                  successes=successes, mean_return=mean_return)
-                             for (plan, wait, d), (successes, mean_return) in zip(jobs, scores)]
+        scored_at_horizon = [dict(plan=plan, close_duration=d, successes=successes,
+                                  mean_return=mean_return)
+                             for (plan, d), (successes, mean_return) in zip(jobs, scores)]
         best_at_horizon = max(enumerate(scored_at_horizon), key=lambda t: (
             t[1]["successes"], t[1]["mean_return"], -t[0]))[1]
         chosen.update(plan=best_at_horizon["plan"], horizon_trials=scored_at_horizon,

@@ -66,7 +66,6 @@ def test_every_depth_is_a_geometry_of_its_own():
     ("grasp_depths", (-0.01,), "grasp_depths"), ("level_near", 0.0, "level_near"),
     ("semifinalists", -1, "semifinalists must be >= 0"),
     ("close_durations", (), "close_durations"), ("close_durations", (0,), "positive"),
-    ("close_delays", (), "close_delays"), ("close_delays", (-1,), ">= 0"),
     ("finalists", 0, "at least one")])
 def test_a_bad_search_is_refused(field, value, message):
     with pytest.raises(ValueError, match=message):
@@ -105,28 +104,23 @@ def test_the_search_is_deterministic_and_counts_its_steps():
 
 def test_the_horizon_round_scores_every_finalist_and_closing_at_its_horizon():
     env, long_env = _env("joints", "relocate_apple", 40), _env("joints", "relocate_apple", 60)
-    horizon = dataclasses.replace(_TINY, close_durations=(20, 30), close_delays=(0, 5),
-                                  horizon_episodes=2)
+    horizon = dataclasses.replace(_TINY, close_durations=(20, 30), horizon_episodes=2)
     chosen = search.search_plan(env, seed=1, search=horizon, horizon_env=long_env,
                                 retries=2, progress=False)
     assert (chosen["horizon"], chosen["horizon_retries"]) == (60, 2)
     trials = chosen["horizon_trials"]
-    assert [(t["close_delay"], t["close_duration"]) for t in trials] == [
-        (0, 20), (0, 30), (5, 20), (5, 30)] * 2
+    assert [t["close_duration"] for t in trials] == [20, 30, 20, 30]
     finalists = [f["plan"] for f in chosen["finalists"]]
     for trial in trials:
         plan = trial["plan"]
         assert plan["carry_at"] - plan["close_at"] == trial["close_duration"]
-        finalist = finalists[trials.index(trial) // 4]
-        assert plan["close_at"] == finalist["close_at"] + trial["close_delay"]
-        assert dict(plan, close_at=None, carry_at=None) == dict(finalist, close_at=None,
-                                                                carry_at=None)
+        assert dict(plan, carry_at=None) in [dict(f, carry_at=None) for f in finalists]
         assert plan["retries"] == 0  # the re-grasps belong to the scoring, not the plan
     best = max(trials, key=lambda t: (t["successes"], t["mean_return"]))
     assert chosen["plan"] == best["plan"]
     rest = len(search.candidate_plans(env, horizon)) + 2
-    assert chosen["episodes"] == rest + 8 * 2
-    assert chosen["env_steps"] == rest * 40 + 8 * 2 * 60
+    assert chosen["episodes"] == rest + 4 * 2
+    assert chosen["env_steps"] == rest * 40 + 4 * 2 * 60
     # Each trial is the plan with the round's re-grasps, on the round's own episodes.
     plan = dataclasses.replace(search.plan_from(trials[1]["plan"]), retries=2)
     seeds = search.seeding.episode_seeds(1 + search._SELECTION_SALT, 3, 2)
@@ -290,11 +284,10 @@ def test_worker_processes_choose_what_one_process_chooses():
     factory = builder.TaskFactory("relocate_apple", 30, "joints")
     horizon_factory = dataclasses.replace(factory, time_limit=40)
     tiny = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=1,
-                               close_durations=(20, 30), close_delays=(0, 5),
-                               horizon_episodes=1)
+                               close_durations=(20, 30), horizon_episodes=1)
     alone = search.search_plan(factory(), 5, tiny, horizon_factory(), retries=1,
                                progress=False)
     shared = search.search_plan(factory(), 5, tiny, horizon_factory(), retries=1,
                                 progress=False, factory=factory,
                                 horizon_factory=horizon_factory, workers=2)
-    assert shared == alone and len(alone["horizon_trials"]) == 2 * 2 * 2
+    assert shared == alone and len(alone["horizon_trials"]) == 2 * 2
