@@ -56,8 +56,9 @@ class RelocatePlan:
     grip: float = 0.0
     # Wrist flexion WRJ0 (rad; negative lifts the fingers) held while approaching
     # and returned to home while closing: a hand that cannot open (synergy, pca)
-    # then comes down without its half-closed fingers pushing the object away.
-    # None: home throughout.
+    # then comes down without its half-closed fingers pushing the object away, and
+    # in any space the closing fingertips sweep down onto the table, under the edge
+    # of a flat object. None: home throughout.
     approach_wrist: Optional[float] = None
     # Feed the arm's bias forces (gravity, Coriolis; from physics) forward into its
     # commands. Without it the hand hangs tilted (ARRx) and, carrying, the vertical

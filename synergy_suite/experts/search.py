@@ -8,9 +8,9 @@ the hand-tuned results once chose per object:
   data's placements are): the default plan; the grasp-aligned one (hand turned to the object's
   yaw, set back as in the grasp data); that one turned level (the palm turned
   about the vertical with the wrist's help, set back along the world's -y) and
-  the same `level_near` m nearer; in the spaces that cannot open the hand
-  (synergy, pca) each also with the wrist raised while approaching; each also
-  aiming `grasp_depths` below the grasp centre;
+  the same `level_near` m nearer; each also with the wrist raised while
+  approaching and lowered while closing; each also aiming `grasp_depths` below
+  the grasp centre;
 - in the synergy spaces, the grasp synergy the fingers close to (a grid of
   `levels` per coordinate), and in synergy_grip how far they grip (`grips`);
 - at the scoring horizon, the closing schedule and the re-grasps.
@@ -64,7 +64,7 @@ class Search:
     """The teacher search's candidates and budget (module docstring)."""
     levels: Tuple[float, ...] = (-1.0, 0.0, 1.0)
     grips: Tuple[float, ...] = (0.0, 1.0)  # synergy_grip: R(z), the full squeeze
-    approach_wrist: float = -0.5  # rad, the wrist-up geometries (synergy and pca)
+    approach_wrist: float = -0.5  # rad, the wrist-up geometries
     grasp_depths: Tuple[float, ...] = (0.0, 0.02)  # m below the grasp centre
     level_near: float = 0.02  # m nearer, the second level-turned geometry
     screen_episodes: int = 2
@@ -262,10 +262,8 @@ def candidate_plans(env, search: Search = SEARCH) -> List[Dict]:
         "grasp_aligned_level": level,
         "grasp_aligned_level_near": dataclasses.replace(
             level, set_back=max(0.0, level.set_back - search.level_near))}
-    if space.name in ("synergy", "pca"):  # no open hand: also approach with the wrist up
-        geometries.update({f"{g}_wrist_up": dataclasses.replace(
-            plan, approach_wrist=search.approach_wrist)
-            for g, plan in list(geometries.items())})
+    geometries.update({f"{g}_wrist_up": dataclasses.replace(
+        plan, approach_wrist=search.approach_wrist) for g, plan in list(geometries.items())})
     geometries = {f"{g}_depth{depth * 100:g}cm" if depth else g:
                   dataclasses.replace(plan, grasp_depth=depth)
                   for g, plan in geometries.items() for depth in search.grasp_depths}

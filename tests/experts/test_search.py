@@ -23,7 +23,7 @@ def _env(space, name="relocate_banana", time_limit=30):
 
 
 @pytest.mark.parametrize("space,geometries,grid", [
-    ("joints", 4, 1), ("synergy", 8, 2 ** 4), ("synergy_grip", 4, 2 ** 4 * 2),
+    ("joints", 8, 1), ("synergy", 8, 2 ** 4), ("synergy_grip", 8, 2 ** 4 * 2),
     ("pca", 8, 2 ** 4)])
 def test_candidates_cover_the_geometries_and_the_synergy_grid(space, geometries, grid):
     candidates = search.candidate_plans(_env(space), _TINY)
@@ -43,9 +43,10 @@ def test_candidates_cover_the_geometries_and_the_synergy_grid(space, geometries,
         assert by_name[name] == dataclasses.replace(
             aligned, level_turn=True, wrist_turn=True, world_set_back=True,
             set_back=pytest.approx(set_back))
-    if geometries == 8:  # no open hand in this space: the wrist comes up instead
-        assert by_name["grasp_aligned_wrist_up"].approach_wrist == _TINY.approach_wrist
-        assert by_name["grasp_aligned_wrist_up"].align_yaw
+    for name, plan in by_name.items():  # every geometry also with the wrist raised
+        if not name.endswith("_wrist_up"):
+            assert by_name[f"{name}_wrist_up"] == dataclasses.replace(
+                plan, approach_wrist=_TINY.approach_wrist)
     if space != "joints":
         assert {c["grasp_synergy"] for c in candidates} == set(
             itertools.product((0.0, 1.0), repeat=4))
@@ -55,9 +56,9 @@ def test_every_depth_is_a_geometry_of_its_own():
     deep = dataclasses.replace(_TINY, levels=(0.0,), grasp_depths=(0.0, 0.02))
     by_name = {c["geometry"]: search.plan_from(c)
                for c in search.candidate_plans(_env("joints"), deep)}
-    assert sorted(by_name) == sorted(f"{g}{d}" for g in (
+    assert sorted(by_name) == sorted(f"{g}{w}{d}" for g in (
         "default", "grasp_aligned", "grasp_aligned_level", "grasp_aligned_level_near")
-        for d in ("", "_depth2cm"))
+        for w in ("", "_wrist_up") for d in ("", "_depth2cm"))
     assert by_name["grasp_aligned_depth2cm"].grasp_depth == 0.02
     assert by_name["default"].grasp_depth == 0.0
 
@@ -133,7 +134,7 @@ def test_a_stopped_search_resumes_at_its_next_trial_and_chooses_the_same(tmp_pat
     env = _env("joints", "relocate_apple", 30)
     tiny = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=1)
     unbroken = search.search_plan(env, 5, tiny, progress=False)
-    jobs = 4 + 3 + 2  # screen, semifinal, final
+    jobs = 8 + 3 + 2  # screen, semifinal, final
     score, calls = search._score, []
 
     def stopped_at_the_sixth(*args):
