@@ -20,9 +20,12 @@ Rounds, each on fresh episodes, the arm always feeding its gravity forward:
 3. final: the `finalists` best run `final_episodes` more;
 4. horizon: every finalist with every closing duration runs `horizon_episodes` at
    the run's scoring horizon with its re-grasps (TrainConfig.final_time_limit and
-   final_retries); the most successful (then the highest mean return) teaches.
-   Why: the paper scores at 1000 steps, where a plan may try again, and which plan
+   final_retries). Why: the paper scores at 1000 steps, where a plan may try again, and which plan
    gains most from that is not the 200-step winner.
+5. confirm: the `confirmed` best at the horizon run `confirm_episodes` more there,
+   ranked on all; the most successful (then the highest mean return) teaches. Why:
+   the best of many trials on few episodes is mostly the luckiest (its score falls
+   back on fresh episodes), so the choice is made on more episodes where it is close.
 Every episode is seeded from the run's seed with a salt of its own (tuning
 episodes: never the training or evaluation ones), so the choice is deterministic;
 it is kept in the workdir (`teacher.json`) with the env steps it cost. Until then
@@ -74,6 +77,8 @@ class Search:
     final_episodes: int = 24
     close_durations: Tuple[int, ...] = (20, 40)  # steps from close_at to carry_at
     horizon_episodes: int = 24
+    confirmed: int = 4
+    confirm_episodes: int = 48
 
     def __post_init__(self):
         if (len(self.levels) < 1 or self.screen_episodes < 1 or self.finalists < 1
@@ -83,6 +88,9 @@ class Search:
         if self.semifinalists < 0 or (self.semifinalists and self.semifinal_episodes < 1):
             raise ValueError("semifinalists must be >= 0, and a semifinal needs episodes; "
                              f"got {self.semifinalists} x {self.semifinal_episodes}")
+        if self.confirmed < 0 or (self.confirmed and self.confirm_episodes < 1):
+            raise ValueError("confirmed must be >= 0, and a confirmation needs episodes; "
+                             f"got {self.confirmed} x {self.confirm_episodes}")
         if not all(-1.0 <= v <= 1.0 for v in self.levels):
             raise ValueError(f"levels must lie in [-1, 1], got {self.levels}")
         if not self.grips or not all(0.0 <= g <= 1.0 for g in self.grips):
@@ -108,7 +116,9 @@ class Search:
             semifinalists=more(self.semifinalists) if self.semifinalists else 0,
             semifinal_episodes=more(self.semifinal_episodes), finalists=more(self.finalists),
             final_episodes=more(self.final_episodes),
-            horizon_episodes=more(self.horizon_episodes))
+            horizon_episodes=more(self.horizon_episodes),
+            confirmed=more(self.confirmed) if self.confirmed else 0,
+            confirm_episodes=more(self.confirm_episodes))
 
 
 SEARCH = Search()  # the recipe's
@@ -348,19 +358,33 @@ def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
         try:
             scores = trials.score([(plan, horizon_seeds) for plan, _ in jobs],
                                   f"teacher search: {horizon} steps", progress, retries)
+            scored_at_horizon = [dict(plan=plan, close_duration=d, successes=successes,
+                                      mean_return=mean_return)
+                                 for (plan, d), (successes, mean_return) in zip(jobs, scores)]
+            best = _ranked([(t["successes"], t["mean_return"], i)
+                            for i, t in enumerate(scored_at_horizon)])[:search.confirmed]
+            confirm_seeds = seeding.episode_seeds(seed + _SELECTION_SALT, 4,
+                                                  search.confirm_episodes)
+            more = trials.score([(scored_at_horizon[i]["plan"], confirm_seeds)
+                                 for _, _, i in best],
+                                f"teacher search: confirm at {horizon} steps", progress,
+                                retries) if best else []
         except BaseException:
             trials.close(terminate=True)
             raise
         trials.close()
-        scored_at_horizon = [dict(plan=plan, close_duration=d, successes=successes,
-                                  mean_return=mean_return)
-                             for (plan, d), (successes, mean_return) in zip(jobs, scores)]
-        best_at_horizon = max(enumerate(scored_at_horizon), key=lambda t: (
-            t[1]["successes"], t[1]["mean_return"], -t[0]))[1]
-        chosen.update(plan=best_at_horizon["plan"], horizon_trials=scored_at_horizon,
+        n, m = search.horizon_episodes, search.confirm_episodes
+        confirmed = [dict(scored_at_horizon[i], successes=successes + extra,
+                          mean_return=(mean_return * n + extra_return * m) / (n + m),
+                          episodes=n + m)
+                     for (successes, mean_return, i), (extra, extra_return) in zip(best, more)]
+        winner = _ranked([(t["successes"], t["mean_return"], k) for k, t in enumerate(
+            confirmed or scored_at_horizon)])[0][2]
+        chosen.update(plan=(confirmed or scored_at_horizon)[winner]["plan"],
+                      horizon_trials=scored_at_horizon, confirm_trials=confirmed,
                       horizon=horizon, horizon_retries=retries)
-        episodes += len(jobs) * search.horizon_episodes
-        env_steps += len(jobs) * search.horizon_episodes * horizon
+        episodes += (len(jobs) * n + len(best) * m)
+        env_steps += (len(jobs) * n + len(best) * m) * horizon
     chosen.update(episodes=episodes, env_steps=env_steps)
     return chosen
 

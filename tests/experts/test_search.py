@@ -15,7 +15,8 @@ from synergy_suite.experts import plans, search
 from synergy_suite.tasks import kinematics
 
 _TINY = search.Search(levels=(0.0, 1.0), grasp_depths=(0.0,), screen_episodes=1,
-                      semifinalists=0, finalists=2, final_episodes=1)
+                      semifinalists=0, finalists=2, final_episodes=1, confirmed=2,
+                      confirm_episodes=1)
 
 
 def _env(space, name="relocate_banana", time_limit=30):
@@ -66,6 +67,7 @@ def test_every_depth_is_a_geometry_of_its_own():
 @pytest.mark.parametrize("field,value,message", [
     ("grasp_depths", (-0.01,), "grasp_depths"), ("level_near", 0.0, "level_near"),
     ("semifinalists", -1, "semifinalists must be >= 0"),
+    ("confirmed", -1, "confirmed must be >= 0"), ("confirm_episodes", 0, "confirmation"),
     ("close_durations", (), "close_durations"), ("close_durations", (0,), "positive"),
     ("finalists", 0, "at least one")])
 def test_a_bad_search_is_refused(field, value, message):
@@ -76,8 +78,8 @@ def test_a_bad_search_is_refused(field, value, message):
 def test_a_scaled_search_keeps_at_least_one_of_each_and_refuses_no_budget():
     quarter = search.SEARCH.scaled(0.25)
     assert (quarter.screen_episodes, quarter.semifinalists, quarter.semifinal_episodes,
-            quarter.finalists, quarter.final_episodes, quarter.horizon_episodes) == (
-        1, 8, 2, 2, 6, 6)
+            quarter.finalists, quarter.final_episodes, quarter.horizon_episodes,
+            quarter.confirmed, quarter.confirm_episodes) == (1, 8, 2, 2, 6, 6, 1, 12)
     assert quarter.levels == search.SEARCH.levels  # the same candidates
     assert search.SEARCH.scaled(1.0) == search.SEARCH
     assert search.SEARCH.scaled(0.001).finalists == 1
@@ -117,11 +119,28 @@ def test_the_horizon_round_scores_every_finalist_and_closing_at_its_horizon():
         assert plan["carry_at"] - plan["close_at"] == trial["close_duration"]
         assert dict(plan, carry_at=None) in [dict(f, carry_at=None) for f in finalists]
         assert plan["retries"] == 0  # the re-grasps belong to the scoring, not the plan
-    best = max(trials, key=lambda t: (t["successes"], t["mean_return"]))
+    # The two best at the horizon run one more episode each there, and the choice is
+    # theirs, on all three.
+    ranked = sorted(range(4), key=lambda i: (-trials[i]["successes"],
+                                             -trials[i]["mean_return"], i))
+    confirmed = chosen["confirm_trials"]
+    assert [t["plan"] for t in confirmed] == [trials[i]["plan"] for i in ranked[:2]]
+    confirm_seeds = search.seeding.episode_seeds(1 + search._SELECTION_SALT, 4, 1)
+    for trial, i in zip(confirmed, ranked):
+        extra = search._score(long_env, dataclasses.replace(
+            search.plan_from(trial["plan"]), retries=2), confirm_seeds)
+        assert trial["episodes"] == 3 and trial["successes"] == trials[i]["successes"] + extra[0]
+        assert trial["mean_return"] == pytest.approx(
+            (2 * trials[i]["mean_return"] + extra[1]) / 3)
+    best = max(confirmed, key=lambda t: (t["successes"], t["mean_return"]))
     assert chosen["plan"] == best["plan"]
     rest = len(search.candidate_plans(env, horizon)) + 2
-    assert chosen["episodes"] == rest + 4 * 2
-    assert chosen["env_steps"] == rest * 40 + 4 * 2 * 60
+    assert chosen["episodes"] == rest + 4 * 2 + 2 * 1
+    assert chosen["env_steps"] == rest * 40 + (4 * 2 + 2 * 1) * 60
+    unconfirmed = search.search_plan(env, seed=1, search=dataclasses.replace(
+        horizon, confirmed=0), horizon_env=long_env, retries=2, progress=False)
+    assert unconfirmed["confirm_trials"] == [] and unconfirmed["plan"] == max(
+        trials, key=lambda t: (t["successes"], t["mean_return"]))["plan"]
     # Each trial is the plan with the round's re-grasps, on the round's own episodes.
     plan = dataclasses.replace(search.plan_from(trials[1]["plan"]), retries=2)
     seeds = search.seeding.episode_seeds(1 + search._SELECTION_SALT, 3, 2)
