@@ -30,8 +30,9 @@ class Records:
     states: np.ndarray  # (steps, state size)
     controls: np.ndarray  # (steps, nu)
     contacts: float  # mean contacts per control step while recording
-    env_seconds: float  # spent in env.step while recording (resets and policy excluded)
-    actions: tuple = ()  # per episode, (steps, action size): what env_alone_seconds replays
+    env_seconds: np.ndarray  # per step, spent in env.step while recording (resets and
+    # the policy excluded)
+    actions: tuple = ()  # per episode, (steps, action size): what env_alone_step_seconds replays
     ends: tuple = ()  # per episode, the state after its last step
     seed: int = 0
 
@@ -47,7 +48,7 @@ def record(env, episodes: int, policy: str = "scripted", seed: int = 0) -> Recor
     spec = env.action_spec()
     rng = np.random.RandomState(seed)
     env.random_state.seed(seed)
-    states, controls, contacts, env_seconds, actions, ends = [], [], [], 0.0, [], []
+    states, controls, contacts, env_seconds, actions, ends = [], [], [], [], [], []
     for _ in range(episodes):
         timestep = env.reset()
         act = (plans.ScriptedRelocatePolicy(env, TEACHER_PLAN)
@@ -65,48 +66,55 @@ def record(env, episodes: int, policy: str = "scripted", seed: int = 0) -> Recor
             controls.append(space.to_control(space.validate(action)))
             start = time.perf_counter()
             timestep = env.step(action)
-            env_seconds += time.perf_counter() - start
+            env_seconds.append(time.perf_counter() - start)
             contacts.append(env.physics.data.ptr.ncon)
         ends.append(np.empty(size))
         mujoco.mj_getState(model, env.physics.data.ptr, ends[-1], STATE)
     return Records(np.array(states), np.array(controls), float(np.mean(contacts)),
-                   env_seconds, tuple(np.array(a) for a in actions), tuple(ends), seed)
+                   np.array(env_seconds), tuple(np.array(a) for a in actions), tuple(ends),
+                   seed)
 
 
-def env_alone_seconds(env, records: Records) -> float:
-    """Seconds of `env.step` over the recorded episodes' actions in a tight loop, as
-    the raw bound is timed: the same resets (same seed), the same states, nothing
-    of the policy's between steps. Why: while recording, the policy's own work
-    (the teacher's inverse kinematics) runs between steps and leaves the caches
-    cold for each env.step, which a bare mj_step loop never sees."""
+def env_alone_step_seconds(env, records: Records) -> np.ndarray:
+    """Seconds of each `env.step` over the recorded episodes' actions, replayed as
+    the raw bound is timed: the same resets (same seed), the same states, each
+    step timed alone, nothing of the policy's between steps. Why: while
+    recording, the policy's own work (the teacher's inverse kinematics) runs
+    between steps and leaves the caches cold for each env.step, which a bare
+    mj_step loop never sees."""
     model = env.physics.model.ptr
     env.random_state.seed(records.seed)
-    elapsed = 0.0
+    seconds, clock = [], time.perf_counter
     state = np.empty(mujoco.mj_stateSize(model, STATE))
     for actions, end in zip(records.actions, records.ends):
         env.reset()
         step = env.step
-        start = time.perf_counter()
         for action in actions:
+            start = clock()
             step(action)
-        elapsed += time.perf_counter() - start
+            seconds.append(clock() - start)
         mujoco.mj_getState(model, env.physics.data.ptr, state, STATE)
         if not np.array_equal(state, end):
             raise RuntimeError("the replayed episode ended elsewhere than the recorded one")
-    return elapsed
+    return np.array(seconds)
+
+
+def replay_step_seconds(model, records: Records, substeps: int) -> np.ndarray:
+    """Seconds of each bare `mj_step(model, data, substeps)` over the records."""
+    data = mujoco.MjData(model)
+    seconds, clock = np.empty(len(records)), time.perf_counter
+    for i, (state, control) in enumerate(zip(records.states, records.controls)):
+        mujoco.mj_setState(model, data, state, STATE)
+        data.ctrl[:] = control
+        start = clock()
+        mujoco.mj_step(model, data, substeps)
+        seconds[i] = clock() - start
+    return seconds
 
 
 def replay_seconds(model, records: Records, substeps: int) -> float:
     """Seconds of bare `mj_step(model, data, substeps)` over the records."""
-    data = mujoco.MjData(model)
-    elapsed = 0.0
-    for state, control in zip(records.states, records.controls):
-        mujoco.mj_setState(model, data, state, STATE)
-        data.ctrl[:] = control
-        start = time.perf_counter()
-        mujoco.mj_step(model, data, substeps)
-        elapsed += time.perf_counter() - start
-    return elapsed
+    return float(replay_step_seconds(model, records, substeps).sum())
 
 
 def control_steps_per_second(model, records: Records, substeps: int,

@@ -1,15 +1,15 @@
 """Control steps per second: the old scene's raw bound, the new one's, the environment's.
 
-For every task, in one run and in interleaved rounds (the fastest of --repeats
-kept, so a noisy moment hits every column alike), and for two kinds of
+For every task, in one run and in interleaved rounds (each step counted at its
+fastest of --repeats, so a noisy moment hits every column alike), and for two kinds of
 episode: uniform random actions, and the scripted grasp-and-carry teacher
 (benchmarks/recorded_states.py), where the hand holds the object and contacts
 cost the most:
 - env: `env.step` of the task in the new default scene (resets and the
   policy's own time excluded), recording every state it passes;
-- env alone: `env.step` over those episodes' actions again, in a tight loop
-  from the same resets (the recorded end states are checked), as the raw
-  bounds are timed: nothing of the policy's runs between steps;
+- env alone: `env.step` over those episodes' actions again from the same
+  resets (the recorded end states are checked), each step timed as the raw
+  bounds are: nothing of the policy's runs between steps;
 - new raw: bare `mj_step(model, data, substeps)` of the new scene's compiled
   model over those same states and controls;
 - old raw: the same over the old scene's model (`physics=dapg`, 5 substeps).
@@ -30,7 +30,8 @@ from synergy_suite import cli, tasks
 
 _TASKS = flags.DEFINE_list("tasks", list(tasks.ALL), "Tasks to measure.")
 _EPISODES = flags.DEFINE_integer("episodes", 2, "Episodes per task and kind.")
-_REPEATS = flags.DEFINE_integer("repeats", 3, "Interleaved rounds; the fastest is kept.")
+_REPEATS = flags.DEFINE_integer("repeats", 5, "Interleaved rounds; each step's fastest is "
+                               "kept.")
 _GYM = flags.DEFINE_bool("gymnasium", True, "Also measure AdroitHandRelocate-v1.")
 _OUT = flags.DEFINE_string("out", None, "Also write the printed report, with the machine "
                            "and versions, to this markdown file.")
@@ -41,24 +42,27 @@ ENV_OVER_RAW = 0.9
 
 
 def measure_task(name, episodes, repeats):
-    """{kind: (env, new raw, old raw, env alone)} in control steps/s, best of `repeats`
-    rounds."""
+    """{kind: (env, new raw, old raw, env alone)} in control steps/s.
+
+    All four are timed step by step on the same states in every round (the
+    recordings are seeded), and each step counts at its fastest round: a noisy
+    moment on a shared machine then spoils one round of a few steps, not a
+    whole column, and every column alike.
+    """
     env = tasks.load(name, seed=0)
     env.reset()
     new_model, new_substeps = env.physics.model.ptr, rs.substeps_of(env)
     old_model, old_substeps = rs.compiled_model(name, physics="dapg")
-    best = {kind: [np.inf] * 4 for kind in KINDS}
-    steps = {}
+    best = {kind: None for kind in KINDS}
     for _ in range(repeats):
         for kind in KINDS:
             records = rs.record(env, episodes, kind)
-            steps[kind] = len(records)
-            times = (records.env_seconds,
-                     rs.replay_seconds(new_model, records, new_substeps),
-                     rs.replay_seconds(old_model, records, old_substeps),
-                     rs.env_alone_seconds(env, records))
-            best[kind] = [min(b, t) for b, t in zip(best[kind], times)]
-    return {kind: tuple(steps[kind] / t for t in best[kind]) for kind in KINDS}
+            times = np.stack([records.env_seconds,
+                              rs.replay_step_seconds(new_model, records, new_substeps),
+                              rs.replay_step_seconds(old_model, records, old_substeps),
+                              rs.env_alone_step_seconds(env, records)])
+            best[kind] = times if best[kind] is None else np.minimum(best[kind], times)
+    return {kind: tuple(best[kind].shape[1] / best[kind].sum(axis=1)) for kind in KINDS}
 
 
 def measure_gymnasium(episodes, repeats, seed=0, steps=200):
@@ -75,9 +79,9 @@ def measure_gymnasium(episodes, repeats, seed=0, steps=200):
     base = env.unwrapped
     model, substeps = base.model, base.frame_skip
     size = mujoco.mj_stateSize(model, rs.STATE)
-    env_best = raw_best = np.inf
+    env_best = raw_best = None  # per step, the fastest round (as measure_task)
     for _ in range(repeats):
-        elapsed, states, controls = 0.0, [], []
+        env_seconds, states, controls = [], [], []
         for e in range(episodes):
             env.reset(seed=seed + e)
             for action in actions[e]:
@@ -85,14 +89,16 @@ def measure_gymnasium(episodes, repeats, seed=0, steps=200):
                 mujoco.mj_getState(model, base.data, state, rs.STATE)
                 start = time.perf_counter()
                 env.step(action)
-                elapsed += time.perf_counter() - start
+                env_seconds.append(time.perf_counter() - start)
                 states.append(state)
                 controls.append(base.data.ctrl.copy())
-        records = rs.Records(np.array(states), np.array(controls), 0.0, elapsed)
-        env_best = min(env_best, elapsed)
-        raw_best = min(raw_best, rs.replay_seconds(model, records, substeps))
+        records = rs.Records(np.array(states), np.array(controls), 0.0, np.array(env_seconds))
+        raw_seconds = rs.replay_step_seconds(model, records, substeps)
+        env_best = (records.env_seconds if env_best is None
+                    else np.minimum(env_best, records.env_seconds))
+        raw_best = raw_seconds if raw_best is None else np.minimum(raw_best, raw_seconds)
     env.close()
-    return episodes * steps / env_best, episodes * steps / raw_best
+    return len(env_best) / env_best.sum(), len(raw_best) / raw_best.sum()
 
 
 def main(argv):
@@ -115,7 +121,8 @@ def main(argv):
                  f"{alone:9.0f} {alone / new_raw:13.3f}")
     emit("(control steps/s; old raw: mj_step x 5 in the dapg scene; new raw: mj_step x 2 in "
          "the default scene; both on the states env passed through; env: with the policy "
-         "between steps; env alone: the same actions in a tight loop, as raw is timed)")
+         "between steps; env alone: the same actions again, nothing between steps; each step "
+         "timed alone and counted at its fastest of the rounds, in every column)")
     emit()
     for kind in KINDS:
         gains = [rates[n][kind][1] / rates[n][kind][2] for n in rates]

@@ -14,7 +14,7 @@ coordinates took on the training data. Decoding runs in NumPy.
 
 import abc
 import math
-from typing import Dict, Optional, Sequence, Type
+from typing import Callable, Dict, Optional, Sequence, Type
 
 import mujoco
 import numpy as np
@@ -66,6 +66,17 @@ class ActionSpace(abc.ABC):
         values. Why: a space that computes in place skips a temporary and its copy on
         every control step."""
         out[...] = self.to_control(action)
+
+    def controller(self, out: np.ndarray) -> Callable[[np.ndarray], None]:
+        """A function that validates an action and writes its controls into `out`:
+        validate then control_into, in one call. Why: an environment calls it on
+        every control step, and each Python call and attribute lookup it saves
+        is time the physics step waits for."""
+        validate, control_into = self.validate, self.control_into
+
+        def write(action):
+            control_into(validate(action), out)
+        return write
 
     def arm_action(self, arm_and_wrist_control) -> np.ndarray:
         """The normalized action part that commands these 8 arm and wrist controls.
@@ -120,6 +131,22 @@ class JointActionSpace(ActionSpace):
         _clip(action, self._minus_ones, self._ones, out)
         out *= self._half_range
         out += self._mid
+
+    def controller(self, out):
+        # validate and control_into inlined; any bad action goes to validate's errors.
+        asarray, float64, isfinite = np.asarray, np.float64, math.isfinite
+        shape, zeros, validate = self._shape, self._zeros, self.validate
+        low, high, half_range, mid = self._minus_ones, self._ones, self._half_range, self._mid
+        multiply, add = np.multiply, np.add
+
+        def write(action):
+            action = asarray(action, float64)
+            if action.shape != shape or not isfinite(action.dot(zeros)):
+                validate(action)  # raises the ValueError naming the problem
+            _clip(action, low, high, out)
+            multiply(out, half_range, out)
+            add(out, mid, out)
+        return write
 
     def from_control(self, control) -> np.ndarray:
         """The normalized action that commands `control` (inverse of to_control)."""

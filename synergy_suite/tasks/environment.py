@@ -29,6 +29,14 @@ from dm_control import composer
 from dm_control.rl import control
 
 _SUBSTEP_HOOKS = ("before_substep", "after_substep")
+_MID, _LAST = dm_env.StepType.MID, dm_env.StepType.LAST
+
+
+def _timestep(fields) -> dm_env.TimeStep:
+    """dm_env.TimeStep(*fields), without the named tuple's Python-level __new__
+    (a third of its cost, paid on every step)."""
+    return tuple.__new__(dm_env.TimeStep, fields)
+
 # What a task's fused_hooks stand for; a subclass overriding one falls back to them.
 _FUSED_METHODS = ("before_step", "after_step", "get_reward", "get_discount",
                   "should_terminate_episode")
@@ -45,11 +53,13 @@ class BatchedSubstepEnvironment(composer.Environment):
         self._has_extra_substep_hooks = False
         self._task_hooks_only = False
         self._fused = None  # the task's fused hooks, where this episode can use them
+        self._batch_substeps = False  # decided at each reset
         super().__init__(task, *args, **kwargs)
 
     def add_extra_hook(self, hook_name, hook_callable):
         if hook_name in _SUBSTEP_HOOKS:
             self._has_extra_substep_hooks = True
+            self._batch_substeps = False  # from this step on, not only from the next reset
         self._task_hooks_only = False  # until the next reset looks again
         self._fused = None
         super().add_extra_hook(hook_name, hook_callable)
@@ -86,7 +96,8 @@ class BatchedSubstepEnvironment(composer.Environment):
         self._task_hooks_only = not any(
             hook.entity_hooks or hook.extra_hooks
             for hook in (self._hooks._before_step, self._hooks._after_step))
-        self._fused = self._checked_fusion(timestep.observation)
+        self._fused = (self._checked_fusion(timestep.observation) if self._batch_substeps
+                       else None)
         return timestep
 
     def _make_observation_plan(self, first_observation):
@@ -156,10 +167,22 @@ class BatchedSubstepEnvironment(composer.Environment):
                 f"Physics state is invalid. Warning(s) raised: {', '.join(names)}")
 
     def step(self, action):
+        fused = self._fused
+        if fused is not None and not self._reset_next_step:
+            # _fused_step inlined: the common case pays no extra call.
+            fused.before_step(action)
+            try:
+                self._step_physics()
+            except control.PhysicsError as e:
+                return self._divergent_fused_step(e)
+            reward, discount, terminating = fused.after_step()
+            if terminating or (self._time_limit != math.inf
+                               and self._physics.time() >= self._time_limit):
+                self._reset_next_step = True
+                return _timestep((_LAST, reward, discount, fused.observe()))
+            return _timestep((_MID, reward, discount, fused.observe()))
         if self._reset_next_step or not self._batch_substeps:
             return super().step(action)
-        if self._fused is not None:
-            return self._fused_step(action)
         physics, task = self._physics, self._task
         if self._task_hooks_only:
             task.before_step(physics, action, self._random_state)
@@ -192,26 +215,14 @@ class BatchedSubstepEnvironment(composer.Environment):
             return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
         return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, observation)
 
-    def _fused_step(self, action):
-        """step() through the task's fused hooks: the same calls, the same order."""
-        fused = self._fused
-        fused.before_step(action)
-        try:
-            self._step_physics()
-        except control.PhysicsError as e:
-            if self._raise_exception_on_physics_error:
-                raise
-            logging.warning(e)
-            fused.after_step()  # the task's bookkeeping still runs, as in composer
-            self._reset_next_step = True
-            return dm_env.TimeStep(dm_env.StepType.LAST, 0.0, 0.0, fused.observe())
-        reward, discount, terminating = fused.after_step()
-        if self._time_limit != math.inf and self._physics.time() >= self._time_limit:
-            terminating = True
-        if terminating:
-            self._reset_next_step = True
-            return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, fused.observe())
-        return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, fused.observe())
+    def _divergent_fused_step(self, error):
+        """The fused step's ending where the physics diverged, as composer ends it."""
+        if self._raise_exception_on_physics_error:
+            raise error
+        logging.warning(error)
+        self._fused.after_step()  # the task's bookkeeping still runs, as in composer
+        self._reset_next_step = True
+        return dm_env.TimeStep(dm_env.StepType.LAST, 0.0, 0.0, self._fused.observe())
 
 
 def make(task: composer.Task, seed=None) -> composer.Environment:

@@ -292,15 +292,12 @@ class Relocate(composer.Task):
             return None
         palm, target = data.site_xpos[self._palm_id], data.site_xpos[self._target_id]
         obj, quat = data.xpos[self._object_body_id], data.xquat[self._object_body_id]
-        validate, control_into = self._action_space.validate, self._action_space.control_into
+        before_step = self._action_space.controller(ctrl)
         config, lift_threshold = self._config, self._lift_threshold
         success_distance, time_limit = config.success_distance, config.time_limit
         clock = config.clock_steps or config.time_limit
         observe_time = self._task_observables["time_fraction"].enabled
         joints_key, dist = self._joint_positions_key, math.dist
-
-        def before_step(action):
-            control_into(validate(action), ctrl)
 
         def after_step():
             """(reward, discount, terminating) after the physics stepped."""
@@ -316,11 +313,15 @@ class Relocate(composer.Task):
                 reward = -r_po + 1.0 - dist(p, t) - object_to_target
             return reward, 1.0, self._steps >= time_limit
 
+        ordered_dict = collections.OrderedDict
+
         def observe():
-            observation = collections.OrderedDict(
-                palm_to_object=obj - palm, palm_to_target=target - palm,
-                object_to_target=target - obj,
-                object_orientation=quat.copy() if quat[0] >= 0 else -quat)
+            # Item by item: a third of the keyword constructor's time.
+            observation = ordered_dict()
+            observation["palm_to_object"] = obj - palm
+            observation["palm_to_target"] = target - palm
+            observation["object_to_target"] = target - obj
+            observation["object_orientation"] = quat.copy() if quat[0] >= 0 else -quat
             if observe_time:
                 observation["time_fraction"] = np.array([min(self._steps / clock, 1.0)])
             observation[joints_key] = qpos.copy()

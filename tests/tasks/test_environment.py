@@ -94,6 +94,17 @@ def test_a_step_hook_added_mid_episode_turns_the_fused_hooks_off():
     assert seen == [1] and env._fused is None
 
 
+def test_a_substep_hook_added_mid_episode_sees_every_substep_from_the_next_step():
+    env = tasks.load("relocate_apple", seed=0, time_limit=10)
+    env.reset()
+    env.step(np.zeros(30))
+    seen = []
+    env.add_extra_hook("after_substep", lambda physics, random_state: seen.append(1))
+    env.step(np.zeros(30))
+    substeps = round(env.task.control_timestep / env.task.physics_timestep)
+    assert substeps > 1 and len(seen) == substeps  # composer's loop, not the batched one
+
+
 @pytest.mark.parametrize("enable", ["time_fraction", "goal_achieved"])
 def test_fused_hooks_only_where_their_observation_equals_composers(enable):
     def enabled(env):

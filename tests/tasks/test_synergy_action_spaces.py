@@ -98,3 +98,22 @@ def test_decoding_does_not_depend_on_the_last_action(space):
     with pytest.raises(ValueError, match="non-finite"):
         action_space.to_control(np.full(size + 8, np.nan))
     np.testing.assert_array_equal(action_space.finger_targets(synergy), before)
+
+
+@pytest.mark.parametrize("space", ["joints", *SPACES])
+def test_the_controller_writes_to_controls_bits_and_refuses_what_validate_refuses(space):
+    action_space = tasks.load("relocate_apple", seed=0, action_space=space).task.action_space
+    size = action_space.action_spec().shape[0]
+    out = np.full(30, 7.0)
+    write = action_space.controller(out)
+    for action in np.random.default_rng(2).uniform(-1.3, 1.3, (5, size)):  # some clipped
+        write(action)
+        assert out.tobytes() == action_space.to_control(action).tobytes()
+    before = out.copy()
+    bad = np.zeros(size)
+    bad[1] = np.nan
+    with pytest.raises(ValueError, match=r"non-finite .* action at indices \[1\]"):
+        write(bad)
+    with pytest.raises(ValueError, match=rf"shape \({size},\), got \({size + 1},\)"):
+        write(np.zeros(size + 1))
+    np.testing.assert_array_equal(out, before)  # nothing written
