@@ -114,7 +114,7 @@ def main(argv):
         t0 = time.time()
         try:
             results[name] = build.build_object(config, name)
-        except build.WorkdirMismatch as e:
+        except (build.WorkdirMismatch, build.DatasetTooSmall) as e:
             raise app.UsageError(str(e)) from e
         results[name]["seconds"] = time.time() - t0
     wall = time.time() - start

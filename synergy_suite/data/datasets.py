@@ -127,7 +127,12 @@ def load(path, kind: Optional[str] = None, object_name: Optional[str] = None) ->
 
 
 def split_mask(n: int, test_fraction: float, rng: np.random.Generator) -> np.ndarray:
-    """A seeded random train/test assignment with round(n * test_fraction) test items."""
+    """A seeded random train/test assignment with round(n * test_fraction) test items,
+    but at least one of each where n >= 2 and test_fraction > 0 (a toy build of two
+    grasps still has a test grasp to score R(z) on)."""
+    count = int(round(n * test_fraction))
+    if n >= 2 and test_fraction > 0:
+        count = min(max(count, 1), n - 1)
     is_test = np.zeros(n, bool)
-    is_test[rng.permutation(n)[: int(round(n * test_fraction))]] = True
+    is_test[rng.permutation(n)[:count]] = True
     return is_test

@@ -139,6 +139,11 @@ def _touch(physics, hand):
 HOLD_WITH = ("commands", "angles")
 
 
+# How an attempt ended, in the order of its stages (attempt_outcome).
+OUTCOMES = ("no clear placement", "no finger met it", "under two contacts", "not lifted",
+            "slipped from the palm", "kept")
+
+
 def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
             mesh: Optional[trimesh.Trimesh] = None,
             observer: Optional[Callable] = None,
@@ -150,6 +155,15 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     best: before the lift the fingers are commanded to the angles they reached,
     with no squeeze, for 20 steps.
     """
+    return attempt_outcome(env, seed, sampler, mesh, observer, hold_with)[0]
+
+
+def attempt_outcome(env, seed: int, sampler: GraspSampler = GraspSampler(),
+                    mesh: Optional[trimesh.Trimesh] = None,
+                    observer: Optional[Callable] = None,
+                    hold_with: str = "commands"):
+    """`attempt`, and how it ended (one of OUTCOMES): (record or None, outcome).
+    Why: a shape that keeps few grasps shows at which stage they fail."""
     if hold_with not in HOLD_WITH:
         raise ValueError(f"hold_with must be one of {HOLD_WITH}, got {hold_with!r}")
     rng = np.random.default_rng(seed)
@@ -169,7 +183,7 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
                          center + np.array([0.0, -params["set_back"], params["height"]]),
                          top=start[2] + kinematics.top_above_centre(prop, quat))
     if q is None:
-        return None
+        return None, OUTCOMES[0]
 
     ranges = hand.control_ranges(physics)
     control = hand.home_control(physics)
@@ -217,7 +231,7 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
                 control[i] = open_hand[i] + (goal[i] - open_hand[i]) * k / steps
         kinematics.step(env, control)
     if pre_shape is None:  # no finger met the object while closing
-        return None
+        return None, OUTCOMES[1]
     closed = list(finger_of)  # squeeze: a little further than first contact
     control[closed] = _squeezed(control[closed], open_hand[closed], goal[closed],
                                 sampler.squeeze, ranges[closed])
@@ -228,7 +242,7 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     finger_commands = control[ARM_AND_WRIST:].copy()  # the lift moves only the arm
     contact_points = _contact_points(physics, hand, prop)
     if len(contact_points) < 2:
-        return None
+        return None, OUTCOMES[2]
 
     # The object's frame and the hand's geometry now, for the contact map,
     # which is computed only for grasps that hold.
@@ -240,8 +254,9 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
         control[ARM_AND_WRIST:] = joint_angles
         for _ in range(20):
             kinematics.step(env, control)
-    if not _lift_and_shake(env, control, start):
-        return None
+    failed = _lift_and_shake(env, control, start)
+    if failed:
+        return None, failed
     if mesh is None:
         mesh = densified_mesh(prop)
     rotation = _quat_to_matrix(orientation)
@@ -250,7 +265,7 @@ def attempt(env, seed: int, sampler: GraspSampler = GraspSampler(),
     local_contacts = (contact_points - position) @ rotation
     return GraspRecord(seed=seed, pre_shape=pre_shape, joint_angles=joint_angles,
                        finger_commands=finger_commands, contact_points=local_contacts,
-                       contact_map=contact_map, precision=params["precision"])
+                       contact_map=contact_map, precision=params["precision"]), OUTCOMES[-1]
 
 
 def _squeezed(command, start, goal, squeeze, ranges):
@@ -303,7 +318,9 @@ def _contact_points(physics, hand, prop):
     return np.array(points).reshape(-1, 3)
 
 
-def _lift_and_shake(env, control, start, lift_steps=100, shake_steps=100) -> bool:
+def _lift_and_shake(env, control, start, lift_steps=100, shake_steps=100) -> Optional[str]:
+    """Lifts and shakes the held object; None if it stays lifted and in the hand,
+    else the outcome that says how it failed."""
     physics, task = env.physics, env.task
     ranges = task.hand.control_ranges(physics)
     arty = adroit.ARM_JOINTS.index("ARTy")
@@ -319,4 +336,6 @@ def _lift_and_shake(env, control, start, lift_steps=100, shake_steps=100) -> boo
         kinematics.step(env, control)
     position = task.prop.get_pose(physics)[0]
     palm = physics.bind(task.hand.palm_site).xpos
-    return bool(position[2] - start[2] > 0.08 and np.linalg.norm(palm - position) < 0.06)
+    if position[2] - start[2] <= 0.08:
+        return OUTCOMES[3]
+    return None if np.linalg.norm(palm - position) < 0.06 else OUTCOMES[4]

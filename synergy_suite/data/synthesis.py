@@ -280,6 +280,66 @@ def pilot_table(config: GenerationConfig, chosen: Dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def run_outcomes(out, object_name, start: int, stop: int, config: GenerationConfig) -> Dict[str, int]:
+    """How attempts number `start` to `stop` - 1 of `object_name`'s grasp data end
+    (counts of grasps.OUTCOMES), in the band its pilot chose: the very attempts its
+    chunks make, so the kept count is theirs."""
+    env, mesh = attempt_environment(object_name, config.physics)
+    sampler = set_back.sampler(chosen_band(out, object_name, config))
+    counts = dict.fromkeys(grasps.OUTCOMES, 0)
+    for index in range(start, stop):
+        counts[grasps.attempt_outcome(env, attempt_seed(config, index), sampler, mesh=mesh)[1]] += 1
+    return counts
+
+
+def outcomes(out, config: GenerationConfig, attempts: int,
+             progress: bool = True) -> Dict[str, Dict[str, int]]:
+    """How each object's first `attempts` grasp attempts end, after its set-back pilot
+    (run if it has not been); writes no chunk. Why: a shape that keeps few grasps
+    shows which stage loses them (placement, closing, lift or shake)."""
+    if attempts < 1:
+        raise ValueError(f"need at least one attempt, got {attempts}")
+    jobs = [(name, start, min(start + config.chunk_size, attempts))
+            for name in config.objects for start in range(0, attempts, config.chunk_size)]
+    bar = tqdm.tqdm(total=len(config.objects) * attempts, unit="attempt",
+                    desc="attempt outcomes", disable=not progress)
+
+    def counted(done):
+        bar.update(done[2] - done[1])
+    if config.workers <= 0:
+        _run_pilots(out, config, None, progress)
+        results = {}
+        for job in jobs:
+            results[job] = run_outcomes(out, *job, config)
+            counted(job)
+    else:
+        with _pool(config) as pool:
+            _run_pilots(out, config, pool, progress)
+            futures = {pool.submit(run_outcomes, out, *job, config): job for job in jobs}
+            for future in concurrent.futures.as_completed(futures):
+                counted(futures[future])
+            results = {job: future.result() for future, job in futures.items()}
+    bar.close()
+    totals = {label(name): dict.fromkeys(grasps.OUTCOMES, 0) for name in config.objects}
+    for (name, _, _), counts in results.items():
+        for outcome, count in counts.items():
+            totals[label(name)][outcome] += count
+    return totals
+
+
+def outcome_table(out, config: GenerationConfig, totals: Dict[str, Dict[str, int]]) -> str:
+    """Markdown: each object's band and how its attempts ended (count and share)."""
+    lines = [f"| object | set-back band (pilot) cm | attempts | {' | '.join(grasps.OUTCOMES)} |",
+             "|---" * (len(grasps.OUTCOMES) + 3) + "|"]
+    for name in config.objects:
+        counts = totals[label(name)]
+        total = sum(counts.values())
+        band = "-".join(f"{100 * v:g}" for v in chosen_band(out, name, config))
+        cells = " | ".join(f"{counts[o]} ({100 * counts[o] / total:.1f} %)" for o in grasps.OUTCOMES)
+        lines.append(f"| {label(name)} | {band} | {total} | {cells} |")
+    return "\n".join(lines) + "\n"
+
+
 def generate(out, config: GenerationConfig, progress: bool = True) -> Dict[str, dict]:
     """Runs (or resumes) grasp generation for every object of `config`: the set-back
     pilot of each object, then its chunks. A GenerationError before any chunk when an

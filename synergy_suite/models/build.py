@@ -27,6 +27,8 @@ from synergy_suite.data import datasets, set_back, synthesis
 from synergy_suite.models import metrics, pca, regressor, synergy, training
 from synergy_suite.tasks import adroit
 
+EIGENGRASPS = 4  # components of the joint-space PCA each bundle carries (the pca space)
+
 
 @dataclasses.dataclass(frozen=True)
 class BuildConfig:
@@ -158,7 +160,7 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
     errors = regressor.per_joint_error_percent(predicted, labels[test], ranges)
     references = regressor.reference_errors(haptic.points, labels, test, ranges)
     mse = float(np.mean((predicted - labels[test]) ** 2))
-    eigengrasps = pca.JointPCA.fit(labels[train], components=4)
+    eigengrasps = pca.JointPCA.fit(labels[train], components=EIGENGRASPS)
     coefficients = eigengrasps.encode(labels[train])
     bundle = synergy.SynergyBundle(
         eigengrasps=eigengrasps, eigengrasp_low=coefficients.min(axis=0),
@@ -190,6 +192,20 @@ class WorkdirMismatch(ValueError):
     """A workdir whose finished pieces were built with other settings."""
 
 
+class DatasetTooSmall(ValueError):
+    """A haptic-map dataset too small to fit R(z) and the eigengrasps on; names the file."""
+
+
+def _check_haptic_size(haptic, path) -> None:
+    """Refuses, before any training, a dataset whose split cannot fit the
+    EIGENGRASPS-component PCA or score R(z) (a toy build of two grasps)."""
+    train, test = int((~haptic.is_test).sum()), int(haptic.is_test.sum())
+    if train < EIGENGRASPS or test < 1:
+        raise DatasetTooSmall(f"{path}: {train} training and {test} test pairs; R(z) and its "
+                              f"{EIGENGRASPS} eigengrasps need at least {EIGENGRASPS} and 1: "
+                              "rebuild it with more --target_grasps or --haptic_pairs")
+
+
 def _grasp_band(config: BuildConfig, object_name: str):
     """The set-back band the object's grasp data were made in (None: not recorded), kept
     in the bundle so that scripted plans present the hand as the data did."""
@@ -213,6 +229,10 @@ def build_object(config: BuildConfig, object_name: str, progress=True) -> Dict[s
     contact = datasets.load(synthesis.dataset_path(config.data_dir, "contact_map", object_name),
                             kind="contact_map", object_name=object_name)
     haptic = None
+    if set(config.regressor_z_dims) & set(config.z_dims):
+        path = synthesis.dataset_path(config.data_dir, "haptic_map", object_name)
+        haptic = datasets.load(path, kind="haptic_map", object_name=object_name)
+        _check_haptic_size(haptic, path)
     out = dict(cnf=[], pca=[], regressor=[])
     for z_dim in config.z_dims:
         folder = pathlib.Path(config.workdir) / object_name / f"z{z_dim}"
@@ -228,10 +248,6 @@ def build_object(config: BuildConfig, object_name: str, progress=True) -> Dict[s
         row, state, norm = build_cnf(config, object_name, z_dim, contact, progress)
         out["cnf"].append(row)
         if z_dim in config.regressor_z_dims:
-            if haptic is None:
-                haptic = datasets.load(
-                    synthesis.dataset_path(config.data_dir, "haptic_map", object_name),
-                    kind="haptic_map", object_name=object_name)
             out["regressor"].append(build_regressor(config, object_name, z_dim, state, norm,
                                                     haptic, progress))
     out["pca"].append(build_pca(config, object_name, contact))

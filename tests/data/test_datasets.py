@@ -78,3 +78,17 @@ def test_broken_and_foreign_files(tmp_path):
     np.savez(foreign, points=np.zeros((1, 2, 3)))
     with pytest.raises(datasets.DatasetError, match="dataset format None"):
         datasets.load(foreign)
+
+
+@pytest.mark.parametrize("n, fraction, tests", [(300, 0.2, 60), (162, 0.1, 16), (2, 0.2, 1),
+                                                (5, 0.1, 1), (2, 0.9, 1), (1, 0.2, 0),
+                                                (10, 0.0, 0)])
+def test_a_split_holds_a_test_and_a_training_item_wherever_it_can(n, fraction, tests):
+    # round(2 * 0.2) and round(5 * 0.1) are 0: a toy build would have no test grasp.
+    mask = datasets.split_mask(n, fraction, np.random.default_rng(0))
+    assert mask.shape == (n,) and int(mask.sum()) == tests
+    # The same draw as before wherever the rounded count already had both.
+    if tests == int(round(n * fraction)):
+        expected = np.zeros(n, bool)
+        expected[np.random.default_rng(0).permutation(n)[:tests]] = True
+        np.testing.assert_array_equal(mask, expected)

@@ -41,6 +41,19 @@ def test_some_attempts_hold_and_records_are_well_formed(apple, kept):
         assert len(record.contact_points) >= 2
 
 
+def test_an_attempts_outcome_names_the_stage_that_lost_it(apple, kept):
+    env, mesh = apple
+    sampler = set_back.sampler(APPLE_BAND)
+    results = [grasps.attempt_outcome(env, seed, sampler, mesh=mesh) for seed in range(12)]
+    assert all(outcome in grasps.OUTCOMES for _, outcome in results)
+    # Kept exactly where attempt() keeps, with the same record.
+    assert [r.seed for r, outcome in results if outcome == "kept"] == [r.seed for r in kept]
+    assert all((record is None) == (outcome != "kept") for record, outcome in results)
+    np.testing.assert_array_equal(next(r for r, _ in results if r is not None).contact_map,
+                                  kept[0].contact_map)
+    assert {o for _, o in results} - {"kept"}  # some of the apple's attempts fail (60 %)
+
+
 def test_records_keep_the_commands_that_held_the_grasp(apple, kept):
     env, _ = apple
     ranges = env.task.hand.control_ranges(env.physics)[8:]

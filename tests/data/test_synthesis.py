@@ -48,6 +48,24 @@ def test_the_pilot_chooses_the_band_that_kept_most_and_the_chunks_use_it(built):
     assert synthesis.kept_grasps(out, "apple", CONFIG)["seeds"].size == 4
 
 
+def test_attempt_outcomes_count_the_chunks_own_attempts(built):
+    out, _ = built
+    chunks = sorted((out / "grasps" / "apple").glob("chunk_*.npz"))
+    band = synthesis.chosen_band(out, "apple", CONFIG)
+    kept = sum(len(synthesis.read_chunk(p, CONFIG, "apple", band)["seeds"]) for p in chunks)
+    attempts = len(chunks) * CONFIG.chunk_size
+    totals = synthesis.outcomes(out, CONFIG, attempts, progress=False)
+    assert set(totals) == {"apple"} and sum(totals["apple"].values()) == attempts
+    assert totals["apple"]["kept"] == kept
+    # Split in jobs of chunk_size or run at once: the same counts.
+    assert synthesis.run_outcomes(out, "apple", 0, attempts, CONFIG) == totals["apple"]
+    table = synthesis.outcome_table(out, CONFIG, totals)
+    assert f"| apple | {'-'.join(f'{100 * v:g}' for v in band)} | {attempts} |" in table
+    with pytest.raises(ValueError, match="at least one attempt"):
+        synthesis.outcomes(out, CONFIG, 0, progress=False)
+    assert sorted((out / "grasps" / "apple").glob("chunk_*.npz")) == chunks  # none written
+
+
 def test_a_pilot_choice_breaks_ties_towards_the_earlier_band_and_refuses_bad_files(tmp_path):
     pilot = set_back.Pilot()
     assert pilot.bands[0] == (0.01, 0.03) and pilot.bands[-1] == (0.07, 0.09)

@@ -37,6 +37,19 @@ def test_build_datasets_writes_checked_datasets_and_stats(data_dir):
     assert stats["objects"][0]["kept"] == 4 and stats["wall_seconds"] > 0
 
 
+def test_build_datasets_tells_how_attempts_end_and_writes_no_chunk(tmp_path):
+    table = tmp_path / "outcomes.md"
+    result = _run("build_datasets.py", "--objects=apple", f"--out={tmp_path}", "--outcomes=3",
+                  "--workers=0", "--pilot_attempts=1", f"--out_table={table}")
+    assert result.returncode == 0, result.stderr
+    row = next(line for line in result.stdout.splitlines() if line.startswith("| apple |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[2] == "3" and sum(int(c.split()[0]) for c in cells[3:]) == 3
+    assert (tmp_path / "grasps" / "apple" / set_back.FILE_NAME).exists()  # its pilot ran
+    assert not list((tmp_path / "grasps" / "apple").glob("chunk_*.npz"))
+    assert "--outcomes=3" in table.read_text() and row in table.read_text()
+
+
 def test_build_datasets_rejects_unknown_objects(tmp_path):
     result = _run("build_datasets.py", "--objects=apple,teapot", f"--out={tmp_path}")
     assert result.returncode != 0 and "unknown objects ['teapot']" in result.stderr
@@ -113,6 +126,25 @@ def test_build_synergy_needs_the_datasets(tmp_path):
     assert result.returncode != 0 and "run launch/build_datasets.py" in result.stderr
 
 
+def test_build_synergy_refuses_a_dataset_too_small_before_training(tmp_path):
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(6, 32, 3)).astype(np.float32)
+    contact = datasets.Dataset("contact_map", "apple", points, datasets.split_mask(6, 0.1, rng))
+    haptic = datasets.Dataset(
+        "haptic_map", "apple", points, np.array([True, True, True, False, False, False]),
+        joint_angles=rng.uniform(size=(6, 22)).astype(np.float32),
+        finger_commands=rng.uniform(size=(6, 22)).astype(np.float32),
+        pre_shapes=rng.uniform(size=(6, 22)).astype(np.float32),
+        grasp_ids=np.array([0, 0, 0, 1, 1, 1], np.int64))
+    datasets.save(synthesis.dataset_path(tmp_path, "contact_map", "apple"), contact)
+    datasets.save(synthesis.dataset_path(tmp_path, "haptic_map", "apple"), haptic)
+    result = _run("build_synergy.py", f"--data={tmp_path}", "--objects=apple",
+                  f"--workdir={tmp_path / 'syn'}")
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert "haptic_map/apple.npz: 3 training and 3 test pairs" in result.stderr
+    assert not (tmp_path / "syn" / "apple").exists()  # refused before any training
+
+
 @pytest.fixture(scope="module")
 def can(tmp_path_factory):
     """A user's mesh: a 7 cm can, written as an STL file."""
@@ -123,8 +155,8 @@ def can(tmp_path_factory):
 
 
 def _mesh_datasets(can, out):
-    return _run("build_datasets.py", f"--mesh={can}", f"--out={out}", "--target_grasps=2",
-                "--chunk_size=8", "--workers=0", "--contact_clouds=10", "--haptic_pairs=6",
+    return _run("build_datasets.py", f"--mesh={can}", f"--out={out}", "--target_grasps=3",
+                "--chunk_size=8", "--workers=0", "--contact_clouds=10", "--haptic_pairs=10",
                 "--num_points=128", "--pilot_attempts=2", "--nofigures")
 
 
@@ -134,7 +166,7 @@ def test_build_datasets_takes_a_mesh_and_chooses_its_set_back(can, tmp_path):
     assert "| can |" in result.stdout and "| apple |" not in result.stdout  # the mesh alone
     assert "can: rests 9.0 cm tall, 7.0 x 7.0 cm across" in result.stderr  # before any build
     haptic = datasets.load(synthesis.dataset_path(tmp_path, "haptic_map", "can"))
-    assert haptic.object_name == "can" and haptic.points.shape == (6, 128, 3)
+    assert haptic.object_name == "can" and haptic.points.shape == (10, 128, 3)
     chosen = json.loads((tmp_path / "grasps" / "can" / "set_back.json").read_text())
     assert len(chosen["kept"]) == 7  # every candidate band tried
     assert tuple(chosen["band"]) == set_back.choose(set_back.Pilot(attempts=2), chosen["kept"])
