@@ -100,6 +100,9 @@ def _write_report(path, title: str, text: str, table: str, wall: float) -> None:
 
 def main(argv):
     del argv
+    if _PILOT_ONLY.value and _OUTCOMES.value:
+        raise app.UsageError("--pilot_only and --outcomes each stop after their own table; "
+                             "give one")
     try:
         config = synthesis.GenerationConfig(
             objects=chosen_objects(), target_grasps=_TARGET.value,

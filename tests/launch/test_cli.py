@@ -24,6 +24,8 @@ def _run(script, *args):
                                                 "does not exist"),
     ("eval.py", ["--episodes=0"], "flag --episodes=0: 0 is not a positive integer"),
     ("build_datasets.py", ["--num_points=0"], "flag --num_points=0: 0 is not integer >= 16"),
+    ("build_datasets.py", ["--pilot_only", "--outcomes=5"], "--pilot_only and --outcomes"),
+    ("build_datasets.py", ["--outcomes=-1"], "flag --outcomes=-1: -1 is not"),
     ("experiment.py", ["--objects=mug"], "unknown objects ['mug']"),
 ])
 def test_a_bad_flag_prints_one_line_naming_it_and_exits_2(script, args, says):
