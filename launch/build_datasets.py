@@ -3,11 +3,11 @@
     python launch/build_datasets.py --objects=all --out=data
     python launch/build_datasets.py --mesh=mug.stl --scale=0.001 --out=data
 
-Writes OUT/grasps/<object>/set_back.json (the set-back band and closure its pilot chose),
+Writes OUT/grasps/<object>/set_back.json (the set-back band its pilot chose),
 OUT/grasps/<object>/chunk_*.npz (kept grasps, resumable: a rerun skips
 finished chunks), OUT/contact_map/<object>.npz, OUT/haptic_map/<object>.npz,
 OUT/stats.{json,md} (attempted, kept, distinct per object) and OUT/grasps.png.
---pilot_only stops after the pilot; --outcomes=N instead tells how each
+--pilot_only stops after the set-back pilot; --outcomes=N instead tells how each
 object's first N attempts end (the stage that lost them), writing no chunk.
 """
 
@@ -44,11 +44,9 @@ _POINTS = flags.DEFINE_integer("num_points", 2048, "Points per contact cloud.",
                               lower_bound=synthesis.MIN_POINTS)
 _PILOT = flags.DEFINE_integer("pilot_attempts", 30, "Attempts per candidate set-back band "
                               "in each object's pilot (data/set_back.py).")
-_CLOSURE_PILOT = flags.DEFINE_integer("closure_pilot_attempts", 1000, "Attempts per candidate "
-                                      "closure in the pilot's chosen band (data/set_back.py).")
 _PILOT_ONLY = flags.DEFINE_bool("pilot_only", False, "Only choose each object's set-back "
-                                "band and closure (OUT/grasps/<object>/set_back.json) and "
-                                "print the pilot's table; --out_table also writes it.")
+                                "band (OUT/grasps/<object>/set_back.json) and print the "
+                                "pilot's table; --out_table also writes it.")
 _OUTCOMES = flags.DEFINE_integer("outcomes", 0, "If > 0: no datasets; each object's pilot "
                                  "(if not run yet), then this many of its first grasp "
                                  "attempts (the chunks' own), and a table of how they "
@@ -82,10 +80,7 @@ def chosen_objects():
 
 _PILOT_TEXT = ("Grasps kept (held through lift and shake) of the pilot's attempts in each "
                "candidate set-back band (cm behind the object's centre, towards the arm), "
-               "and the band chosen: the most kept, ties to the earlier. Then, in that band, "
-               "the kept of each candidate closure (share of each finger's flexion range) "
-               "and the closure chosen: the deepest, unless a shallower one keeps more by "
-               "twice the standard error of the difference.")
+               "and the band chosen: the most kept, ties to the earlier.")
 _OUTCOMES_TEXT = ("How each object's first grasp attempts ended (the attempts its grasp data "
                   "make, in the band its pilot chose), by the first stage that failed: no "
                   "placement of the hand clear of the object, no finger on the object while "
@@ -113,8 +108,7 @@ def main(argv):
             objects=chosen_objects(), target_grasps=_TARGET.value,
             max_attempts=_MAX_ATTEMPTS.value, chunk_size=_CHUNK.value, workers=_WORKERS.value,
             seed=_SEED.value, contact_clouds=_CONTACT.value, haptic_pairs=_HAPTIC.value,
-            num_points=_POINTS.value, pilot=set_back.Pilot(attempts=_PILOT.value,
-                                                          closure_attempts=_CLOSURE_PILOT.value))
+            num_points=_POINTS.value, pilot=set_back.Pilot(attempts=_PILOT.value))
     except ValueError as e:
         raise app.UsageError(str(e))
     try:
@@ -150,7 +144,7 @@ def _build(config):
                 name = synthesis.label(obj)
                 grasp_set = synthesis.kept_grasps(_OUT.value, obj, config)
                 images[name] = figures.render_grasps(
-                    obj, grasp_set["seeds"][:3], synthesis.chosen_sampler(_OUT.value, obj, config))
+                    obj, grasp_set["seeds"][:3], synthesis.chosen_band(_OUT.value, obj, config))
                 clouds[name] = (synthesis.object_mesh(obj).vertices,
                                 grasp_set["contact_maps"][0].astype(float))
             figures.grasp_sheet(f"{_OUT.value}/grasps.png",

@@ -33,7 +33,7 @@ def check_object(name: str, attempts: int) -> dict:
     band = set_back.recorded_band(decoder.default_bundle_dir(name))
     if band is None:
         raise app.UsageError(f"{name}: its synergy bundle records no set-back band")
-    sampler = set_back.sampler(band, set_back.recorded_closure(decoder.default_bundle_dir(name)))
+    sampler = set_back.sampler(band)
     config = synthesis.GenerationConfig()
     kept = held_by_angles = 0
     for i in tqdm(range(attempts), desc=name, leave=False):

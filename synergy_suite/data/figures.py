@@ -2,14 +2,15 @@
 
 import numpy as np
 
-from synergy_suite.data import grasps, synthesis
+from synergy_suite.data import grasps, set_back, synthesis
 
 
-def render_grasps(object_name: str, seeds, sampler: grasps.GraspSampler, size: int = 240):
+def render_grasps(object_name: str, seeds, band, size: int = 240):
     """Offscreen renders of the closed hand (before the lift) for each grasp seed,
-    attempted with `sampler` (the band and closure their dataset's were)."""
+    attempted set back within `band` (as their dataset's were)."""
     from dm_control.mujoco import engine
     env, mesh = synthesis.attempt_environment(object_name)
+    sampler = set_back.sampler(band)
     images = []
 
     def shoot(physics):

@@ -1,4 +1,4 @@
-"""Each object's set-back band and finger closure, chosen by a pilot of grasp attempts.
+"""Each object's set-back band, chosen by a pilot of grasp attempts.
 
 Why: where the grasp point sits behind the object's centre (towards the arm)
 decides whether the fingertips land on the object at all, and no one band
@@ -6,22 +6,13 @@ suits every shape: a flat object wants the palm further back than a tall one.
 So the band is chosen by trial for any object, built in or a user's mesh:
 `attempts` pilot attempts in each candidate band (the rest of the sampler as
 it is), on seeds of their own that no dataset uses; the band that kept the
-most grasps wins (ties: the earlier band).
-
-Then, in that band, how far the fingers close: a full closure wraps the
-object (the power grasps the synergy space is made of), but on a thin object
-fingers closing that far pass it and leave under two contacts. Each
-candidate closure gets `closure_attempts` attempts of its own; the deepest is
-kept unless a shallower one keeps more by `margin` standard errors of the
-difference, so two closures within each other's noise never change an
-object's data. The choices are kept beside the object's grasp chunks
-(`set_back.json`) with every count.
+most grasps wins (ties: the earlier band). The choice is kept beside the
+object's grasp chunks (`set_back.json`) with every band's count.
 """
 
 import dataclasses
 import json
 import pathlib
-import math
 from typing import Dict, List, Sequence, Tuple
 
 from synergy_suite import fileio
@@ -29,8 +20,6 @@ from synergy_suite.data import grasps
 
 FILE_NAME = "set_back.json"
 _SEED_OFFSET = 900_000  # pilot attempts: past any dataset's attempt indices
-_CLOSURE_OFFSET = 950_000  # the closure stage's attempts: past the band stage's
-_SEEDS_PER_RUN = 1_000_003  # attempt seeds of one dataset seed (synthesis.attempt_seed)
 MAX_DATASET_ATTEMPTS = _SEED_OFFSET
 
 
@@ -40,54 +29,31 @@ class PilotError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class Pilot:
-    """The candidate bands (m: 2 cm wide, one every cm) and the attempts tried in
-    each; then the candidate closures (deepest first) and the attempts of each."""
+    """The candidate bands (m: 2 cm wide, one every cm) and the attempts tried in each."""
     bands: Tuple[Tuple[float, float], ...] = tuple(
         (round(0.01 * i, 2), round(0.01 * i + 0.02, 2)) for i in range(1, 8))
     attempts: int = 30
-    closures: Tuple[float, ...] = (1.0, 0.7)
-    closure_attempts: int = 1000
-    margin: float = 2.0  # standard errors a shallower closure must lead by
 
     def __post_init__(self):
         if not self.bands or self.attempts < 1:
             raise ValueError("a set-back pilot needs bands and at least one attempt each")
         if not all(0.0 <= low < high for low, high in self.bands):
             raise ValueError(f"each band needs 0 <= low < high, got {self.bands}")
-        if not self.closures or self.closure_attempts < 1:
-            raise ValueError("a pilot needs closures and at least one attempt each")
-        if not all(0.0 < c <= 1.0 for c in self.closures) or list(self.closures) != sorted(
-                self.closures, reverse=True):
-            raise ValueError(f"closures must lie in (0, 1], deepest first, got {self.closures}")
-        if self.margin < 0:
-            raise ValueError(f"margin must be >= 0, got {self.margin}")
-        if (_SEED_OFFSET + len(self.bands) * self.attempts > _CLOSURE_OFFSET or _CLOSURE_OFFSET
-                + len(self.closures) * self.closure_attempts > _SEEDS_PER_RUN):
-            raise ValueError("too many pilot attempts: the band stage has "
-                             f"{_CLOSURE_OFFSET - _SEED_OFFSET} seeds, the closure stage "
-                             f"{_SEEDS_PER_RUN - _CLOSURE_OFFSET}")
 
     def seeds(self, seed: int, band: int) -> List[int]:
         """The pilot's attempt seeds in band number `band` (disjoint across bands)."""
-        start = seed * _SEEDS_PER_RUN + _SEED_OFFSET + band * self.attempts
+        start = seed * 1_000_003 + _SEED_OFFSET + band * self.attempts
         return list(range(start, start + self.attempts))
 
-    def closure_seeds(self, seed: int, closure: int) -> List[int]:
-        """The attempt seeds of closure number `closure` (disjoint from all others)."""
-        start = seed * _SEEDS_PER_RUN + _CLOSURE_OFFSET + closure * self.closure_attempts
-        return list(range(start, start + self.closure_attempts))
+
+def sampler(band: Sequence[float]) -> grasps.GraspSampler:
+    """The grasp sampler with this set-back band, the rest as the default."""
+    return grasps.GraspSampler(set_back=(float(band[0]), float(band[1])))
 
 
-def sampler(band: Sequence[float], closure: float = 1.0) -> grasps.GraspSampler:
-    """The grasp sampler with this set-back band and closure, the rest as the default."""
-    return grasps.GraspSampler(set_back=(float(band[0]), float(band[1])),
-                               closure=float(closure))
-
-
-def kept_in_band(env, mesh, band: Sequence[float], seeds: Sequence[int],
-                 closure: float = 1.0) -> int:
+def kept_in_band(env, mesh, band: Sequence[float], seeds: Sequence[int]) -> int:
     """How many of the attempts with these seeds held, set back within `band`."""
-    chosen = sampler(band, closure)
+    chosen = sampler(band)
     return sum(grasps.attempt(env, s, chosen, mesh=mesh) is not None for s in seeds)
 
 
@@ -99,25 +65,6 @@ def choose(pilot: Pilot, kept: Sequence[int]) -> Tuple[float, float]:
     return tuple(pilot.bands[best])
 
 
-def leads(pilot: Pilot, more: int, fewer: int) -> bool:
-    """Whether `more` kept of `closure_attempts` beats `fewer` by `margin` standard
-    errors of the difference of two binomial counts."""
-    n = pilot.closure_attempts
-    spread = math.sqrt(sum(k * (1.0 - k / n) for k in (more, fewer)))
-    return more - fewer > pilot.margin * spread
-
-
-def choose_closure(pilot: Pilot, kept: Sequence[int]) -> float:
-    """The deepest closure, unless a shallower one keeps clearly more (`leads`)."""
-    if len(kept) != len(pilot.closures):
-        raise ValueError(f"{len(kept)} counts for {len(pilot.closures)} closures")
-    best = 0
-    for i in range(1, len(kept)):
-        if leads(pilot, kept[i], kept[best]):
-            best = i
-    return float(pilot.closures[best])
-
-
 def key(pilot: Pilot, seed: int, physics: str, described=None) -> Dict:
     """What a pilot's choice depends on; `described`: the object (JSON-able)."""
     return dict(pilot=dataclasses.asdict(pilot), seed=seed, physics=physics,
@@ -125,13 +72,8 @@ def key(pilot: Pilot, seed: int, physics: str, described=None) -> Dict:
 
 
 def write(path, pilot: Pilot, seed: int, physics: str, kept: Sequence[int],
-          closure_kept: Sequence[int], described=None) -> Dict:
-    """Writes both stages' counts and choices; `closure_kept` were tried in the band
-    that `kept` chooses (None: not tried, the deepest closure stands)."""
+          described=None) -> Dict:
     chosen = dict(band=list(choose(pilot, kept)), kept=[int(k) for k in kept],
-                  closure=(pilot.closures[0] if closure_kept is None
-                           else choose_closure(pilot, closure_kept)),
-                  closure_kept=None if closure_kept is None else [int(k) for k in closure_kept],
                   key=key(pilot, seed, physics, described))
     fileio.atomic_write(pathlib.Path(path), json.dumps(chosen, indent=1).encode())
     return chosen
@@ -146,19 +88,6 @@ def stored_band(path):
         band = json.loads(path.read_text())["band"]
         return (float(band[0]), float(band[1]))
     except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
-        raise PilotError(f"{path}: not a readable set-back file ({e})") from e
-
-
-def stored_closure(path):
-    """The closure a set-back file holds, unchecked against any pilot; None if the
-    file is absent or holds none."""
-    path = pathlib.Path(path)
-    if not path.exists():
-        return None
-    try:
-        closure = json.loads(path.read_text()).get("closure")
-        return None if closure is None else float(closure)
-    except (OSError, ValueError, AttributeError, TypeError) as e:
         raise PilotError(f"{path}: not a readable set-back file ({e})") from e
 
 
@@ -182,17 +111,6 @@ def recorded_band(bundle_dir):
     return low, high
 
 
-def recorded_closure(bundle_dir) -> float:
-    """The closure a synergy bundle's grasp data were made with (`info.grasp_closure`);
-    1.0 for a bundle that records none: made before the closure stage, at full closure."""
-    meta = pathlib.Path(bundle_dir, "synergy.json")
-    try:
-        closure = json.loads(meta.read_text()).get("info", {}).get("grasp_closure")
-        return 1.0 if closure is None else float(closure)
-    except (OSError, ValueError, AttributeError, TypeError) as e:
-        raise PilotError(f"{meta}: no readable grasp closure ({type(e).__name__}: {e})") from e
-
-
 def read(path, pilot: Pilot, seed: int, physics: str, described=None):
     """The choice kept at `path` by the same pilot; None if there is none yet."""
     path = pathlib.Path(path)
@@ -201,7 +119,6 @@ def read(path, pilot: Pilot, seed: int, physics: str, described=None):
     try:
         chosen = json.loads(path.read_text())
         band = tuple(float(v) for v in chosen["band"])
-        closure = float(chosen["closure"])
         stored_key = chosen["key"]
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise PilotError(f"{path}: not a readable set-back file ({e}); delete it to run "
@@ -211,4 +128,4 @@ def read(path, pilot: Pilot, seed: int, physics: str, described=None):
                          "physics or sampler); use another output directory")
     if len(band) != 2:
         raise PilotError(f"{path}: a band needs two numbers, got {chosen['band']}")
-    return dict(chosen, band=band, closure=closure)
+    return dict(chosen, band=band)

@@ -58,8 +58,7 @@ class GenerationConfig:
     # The physics scene grasps are tested in (tasks/physics.py); part of the chunk key,
     # since whether a grasp holds depends on it.
     physics: str = physics_lib.DEFAULT_SCENE
-    # Each object's set-back band and closure, chosen by trial before its chunks
-    # (data/set_back.py).
+    # Each object's set-back band, chosen by trial before its chunks (data/set_back.py).
     pilot: set_back.Pilot = set_back.Pilot()
 
     def __post_init__(self):
@@ -79,11 +78,11 @@ class GenerationConfig:
             raise ValueError(f"need num_points >= {MIN_POINTS}, got {self.num_points}")
         physics_lib.get(self.physics)
 
-    def chunk_key(self, object_name: str, sampler: grasps.GraspSampler) -> str:
+    def chunk_key(self, object_name: str, band) -> str:
         """What a chunk's contents depend on; a chunk made otherwise is refused."""
-        return json.dumps(dict(object=described(object_name), seed=self.seed,
-                               chunk_size=self.chunk_size, sampler=dataclasses.asdict(sampler),
-                               physics=self.physics), sort_keys=True)
+        sampler = dataclasses.asdict(set_back.sampler(band))
+        return json.dumps(dict(object=described(object_name), seed=self.seed, chunk_size=self.chunk_size,
+                               sampler=sampler, physics=self.physics), sort_keys=True)
 
 
 def attempt_seed(config: GenerationConfig, index: int) -> int:
@@ -134,12 +133,6 @@ def chosen_band(out, object_name: str, config: GenerationConfig):
     return None if chosen is None else chosen["band"]
 
 
-def chosen_sampler(out, object_name: str, config: GenerationConfig):
-    """The grasp sampler of the band and closure the pilot chose under `out`, or None."""
-    chosen = _pilot_choice(out, object_name, config)
-    return None if chosen is None else set_back.sampler(chosen["band"], chosen["closure"])
-
-
 def _pilot_choice(out, object_name, config: GenerationConfig):
     """The pilot's set_back.json for `object_name` under `out` (band and counts), or None."""
     try:
@@ -156,17 +149,11 @@ def run_pilot_band(object_name: str, band: int, config: GenerationConfig) -> int
                                  config.pilot.seeds(config.seed, band))
 
 
-def run_pilot_closure(object_name: str, band, closure: int, config: GenerationConfig) -> int:
-    """Kept grasps of the pilot's attempts at closure number `closure`, in `band`."""
-    env, mesh = attempt_environment(object_name, config.physics)
-    return set_back.kept_in_band(env, mesh, band, config.pilot.closure_seeds(config.seed, closure),
-                                 closure=config.pilot.closures[closure])
-
-
 def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> dict:
     """Attempts one chunk of seeds and writes its kept grasps; returns its summary."""
     env, mesh = attempt_environment(object_name, config.physics)
-    sampler = chosen_sampler(out, object_name, config)
+    band = chosen_band(out, object_name, config)
+    sampler = set_back.sampler(band)
     start = time.process_time()
     seeds = [attempt_seed(config, chunk * config.chunk_size + k)
              for k in range(config.chunk_size)]
@@ -174,7 +161,7 @@ def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> di
             if r is not None]
     counts = np.array([len(r.contact_points) for r in kept], np.int64)
     arrays = dict(
-        format_version=np.int64(CHUNK_FORMAT_VERSION), key=np.str_(config.chunk_key(object_name, sampler)),
+        format_version=np.int64(CHUNK_FORMAT_VERSION), key=np.str_(config.chunk_key(object_name, band)),
         attempted=np.int64(len(seeds)), cpu_seconds=np.float64(time.process_time() - start),
         seeds=np.array([r.seed for r in kept], np.int64),
         pre_shapes=np.array([r.pre_shape for r in kept], np.float32).reshape(-1, 22),
@@ -192,7 +179,7 @@ def run_chunk(out, object_name: str, chunk: int, config: GenerationConfig) -> di
     return dict(kept=len(kept), attempted=len(seeds))
 
 
-def read_chunk(path, config: GenerationConfig, object_name: str, sampler) -> dict:
+def read_chunk(path, config: GenerationConfig, object_name: str, band) -> dict:
     """A chunk's arrays, checked against the config that asks for them."""
     try:
         with np.load(path, allow_pickle=False) as data:
@@ -204,7 +191,7 @@ def read_chunk(path, config: GenerationConfig, object_name: str, sampler) -> dic
         raise GenerationError(f"{path}: chunk format {chunk.get('format_version')}, "
                               f"expected {CHUNK_FORMAT_VERSION}; regenerate into a new "
                               "output directory")
-    if str(chunk["key"]) != config.chunk_key(object_name, sampler):
+    if str(chunk["key"]) != config.chunk_key(object_name, band):
         raise GenerationError(f"{path}: made with other settings (seed, chunk size or "
                               "sampler); use another output directory")
     return chunk
@@ -213,13 +200,13 @@ def read_chunk(path, config: GenerationConfig, object_name: str, sampler) -> dic
 def _done_chunks(out, object_name, config) -> Dict[int, dict]:
     folder = pathlib.Path(out) / "grasps" / label(object_name)
     found = {}
-    sampler = chosen_sampler(out, object_name, config)
+    band = chosen_band(out, object_name, config)
     chunks = sorted(folder.glob("chunk_*.npz"))
-    if chunks and sampler is None:
+    if chunks and band is None:
         raise GenerationError(f"{folder}: grasp chunks without the {set_back.FILE_NAME} "
                               "they were made with; use another output directory")
     for path in chunks:
-        chunk = read_chunk(path, config, object_name, sampler)
+        chunk = read_chunk(path, config, object_name, band)
         found[int(path.stem.split("_")[1])] = dict(kept=len(chunk["seeds"]),
                                                    attempted=int(chunk["attempted"]))
     return found
@@ -241,47 +228,30 @@ def _object_finished(done, config) -> bool:
             or contiguous * config.chunk_size >= config.max_attempts)
 
 
-def _run_jobs(function, jobs, config: GenerationConfig, pool, bar) -> dict:
-    """{job: function(*job, config)}, in this process or on the pool, counting on `bar`."""
+def _run_pilots(out, config: GenerationConfig, pool, progress: bool) -> None:
+    """Chooses the set-back band of every object that has none under `out` yet."""
+    names = [n for n in config.objects if chosen_band(out, n, config) is None]
+    jobs = [(n, band) for n in names for band in range(len(config.pilot.bands))]
+    if not jobs:
+        return
+    bar = tqdm.tqdm(total=len(jobs), desc=f"set-back pilot ({config.pilot.attempts} "
+                    "attempts per band)", unit="band", disable=not progress)
     if pool is None:
-        results = {}
+        kept = {}
         for job in jobs:
-            results[job] = function(*job, config)
+            kept[job] = run_pilot_band(*job, config)
             bar.update(1)
     else:
-        futures = {pool.submit(function, *job, config): job for job in jobs}
+        futures = {pool.submit(run_pilot_band, *job, config): job for job in jobs}
         for _ in concurrent.futures.as_completed(futures):
             bar.update(1)
-        results = {job: future.result() for future, job in futures.items()}
+        kept = {job: future.result() for future, job in futures.items()}
     bar.close()
-    return results
-
-
-def _run_pilots(out, config: GenerationConfig, pool, progress: bool) -> None:
-    """Chooses the set-back band, then in it the closure, of every object that has no
-    choice under `out` yet. An object whose band stage kept nothing skips the closure
-    stage (its grasp data are refused anyway, see _refuse_ungraspable)."""
-    pilot = config.pilot
-    names = [n for n in config.objects if chosen_band(out, n, config) is None]
-    if not names:
-        return
-    jobs = [(n, band) for n in names for band in range(len(pilot.bands))]
-    bar = tqdm.tqdm(total=len(jobs), desc=f"set-back pilot ({pilot.attempts} attempts per "
-                    "band)", unit="band", disable=not progress)
-    kept = _run_jobs(run_pilot_band, jobs, config, pool, bar)
-    counts = {n: [kept[(n, band)] for band in range(len(pilot.bands))] for n in names}
-    bands = {n: set_back.choose(pilot, counts[n]) for n in names}
-    jobs = [(n, bands[n], c) for n in names if any(counts[n])
-            for c in range(len(pilot.closures))]
-    bar = tqdm.tqdm(total=len(jobs), desc=f"closure pilot ({pilot.closure_attempts} attempts "
-                    "per closure)", unit="closure", disable=not progress)
-    kept = _run_jobs(run_pilot_closure, jobs, config, pool, bar)
     for name in names:
-        closure_kept = ([kept[(name, bands[name], c)] for c in range(len(pilot.closures))]
-                        if any(counts[name]) else None)
+        counts = [kept[(name, band)] for band in range(len(config.pilot.bands))]
         band_path(out, name).parent.mkdir(parents=True, exist_ok=True)
-        set_back.write(band_path(out, name), pilot, config.seed, config.physics, counts[name],
-                       closure_kept, described(name))
+        set_back.write(band_path(out, name), config.pilot, config.seed, config.physics, counts,
+                       described(name))
 
 
 def _pool(config: GenerationConfig):
@@ -289,7 +259,7 @@ def _pool(config: GenerationConfig):
 
 
 def choose_bands(out, config: GenerationConfig, progress: bool = True) -> Dict[str, dict]:
-    """The pilot alone: each object's band, closure and kept counts (its set_back.json)."""
+    """The set-back pilot alone: each object's band and kept counts (its set_back.json)."""
     if config.workers <= 0:
         _run_pilots(out, config, None, progress)
     else:
@@ -300,17 +270,13 @@ def choose_bands(out, config: GenerationConfig, progress: bool = True) -> Dict[s
 
 
 def pilot_table(config: GenerationConfig, chosen: Dict[str, dict]) -> str:
-    """Markdown: the grasps each candidate band, then each closure in the chosen band,
-    kept in the pilot, and the choices."""
+    """Markdown: the grasps each candidate band kept in the pilot, and the choice."""
     bands = ["-".join(f"{100 * v:g}" for v in band) for band in config.pilot.bands]
-    closures = [f"closure {c:g}" for c in config.pilot.closures]
-    lines = [f"| object | {' | '.join(bands)} | chosen (cm) | {' | '.join(closures)} | "
-             "chosen closure |", "|---" * (len(bands) + len(closures) + 3) + "|"]
+    lines = [f"| object | {' | '.join(bands)} | chosen (cm) |",
+             "|---" * (len(bands) + 2) + "|"]
     for name, c in chosen.items():
         band = "-".join(f"{100 * v:g}" for v in c["band"])
-        closure_kept = c.get("closure_kept") or ["-"] * len(closures)
-        lines.append(f"| {label(name)} | {' | '.join(str(k) for k in c['kept'])} | {band} | "
-                     f"{' | '.join(str(k) for k in closure_kept)} | {c['closure']:g} |")
+        lines.append(f"| {label(name)} | {' | '.join(str(k) for k in c['kept'])} | {band} |")
     return "\n".join(lines) + "\n"
 
 
@@ -319,7 +285,7 @@ def run_outcomes(out, object_name, start: int, stop: int, config: GenerationConf
     (counts of grasps.OUTCOMES), in the band its pilot chose: the very attempts its
     chunks make, so the kept count is theirs."""
     env, mesh = attempt_environment(object_name, config.physics)
-    sampler = chosen_sampler(out, object_name, config)
+    sampler = set_back.sampler(chosen_band(out, object_name, config))
     counts = dict.fromkeys(grasps.OUTCOMES, 0)
     for index in range(start, stop):
         counts[grasps.attempt_outcome(env, attempt_seed(config, index), sampler, mesh=mesh)[1]] += 1
@@ -362,16 +328,15 @@ def outcomes(out, config: GenerationConfig, attempts: int,
 
 
 def outcome_table(out, config: GenerationConfig, totals: Dict[str, Dict[str, int]]) -> str:
-    """Markdown: each object's band, closure and how its attempts ended (count and share)."""
-    lines = [f"| object | set-back band (pilot) cm | closure (pilot) | attempts | "
-             f"{' | '.join(grasps.OUTCOMES)} |", "|---" * (len(grasps.OUTCOMES) + 4) + "|"]
+    """Markdown: each object's band and how its attempts ended (count and share)."""
+    lines = [f"| object | set-back band (pilot) cm | attempts | {' | '.join(grasps.OUTCOMES)} |",
+             "|---" * (len(grasps.OUTCOMES) + 3) + "|"]
     for name in config.objects:
         counts = totals[label(name)]
         total = sum(counts.values())
-        chosen = _pilot_choice(out, name, config)
-        band = "-".join(f"{100 * v:g}" for v in chosen["band"])
+        band = "-".join(f"{100 * v:g}" for v in chosen_band(out, name, config))
         cells = " | ".join(f"{counts[o]} ({100 * counts[o] / total:.1f} %)" for o in grasps.OUTCOMES)
-        lines.append(f"| {label(name)} | {band} | {chosen['closure']:g} | {total} | {cells} |")
+        lines.append(f"| {label(name)} | {band} | {total} | {cells} |")
     return "\n".join(lines) + "\n"
 
 
@@ -464,7 +429,7 @@ def kept_grasps(out, object_name: str, config: GenerationConfig) -> dict:
     while (path := chunk_path(out, object_name, chunk)).exists():
         if sum(len(p["seeds"]) for p in parts) >= config.target_grasps:
             break
-        part = read_chunk(path, config, object_name, chosen_sampler(out, object_name, config))
+        part = read_chunk(path, config, object_name, chosen_band(out, object_name, config))
         parts.append(part)
         attempted += int(part["attempted"])
         cpu += float(part["cpu_seconds"])
@@ -494,9 +459,7 @@ def distinct_count(joint_angles: np.ndarray, resolution: float = 0.01) -> int:
 def generation_stats(out, object_name: str, config: GenerationConfig) -> dict:
     grasp_set = kept_grasps(out, object_name, config)
     kept = len(grasp_set["seeds"])
-    chosen = _pilot_choice(out, object_name, config)
-    return dict(object=label(object_name), set_back=list(chosen["band"]),
-                closure=chosen["closure"],
+    return dict(object=label(object_name), set_back=list(chosen_band(out, object_name, config)),
                 attempted=grasp_set["attempted"], kept=kept,
                 kept_rate=kept / grasp_set["attempted"],
                 distinct=distinct_count(grasp_set["joint_angles"]),
@@ -598,12 +561,12 @@ def write_stats(out, stats: List[dict], wall_seconds: Optional[float] = None) ->
     out = pathlib.Path(out)
     fileio.atomic_write(out / "stats.json", json.dumps(
         dict(objects=stats, wall_seconds=wall_seconds), indent=2).encode())
-    lines = ["| object | set-back band (pilot) cm | closure (pilot) | attempted | kept (held "
-             "through lift and shake) | kept % | distinct | precision | CPU s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| object | set-back band (pilot) cm | attempted | kept (held through lift and "
+             "shake) | kept % | distinct | precision | CPU s |",
+             "|---|---|---|---|---|---|---|---|"]
     for s in stats:
         band = "-".join(f"{100 * v:g}" for v in s["set_back"])
-        lines.append(f"| {s['object']} | {band} | {s['closure']:g} | {s['attempted']} | {s['kept']} | "
+        lines.append(f"| {s['object']} | {band} | {s['attempted']} | {s['kept']} | "
                      f"{100 * s['kept_rate']:.1f} | {s['distinct']} | {s['precision']} | "
                      f"{s['cpu_seconds']} |")
     if wall_seconds is not None:

@@ -173,9 +173,7 @@ def build_regressor(config: BuildConfig, object_name: str, z_dim: int, state, no
                                        regressor_iterations=config.regressor.iterations,
                                        regressor_target=config.regressor_target,
                                        grasp_set_back=_grasp_band(config, object_name),
-                                       grasp_set_back_chosen_by="pilot",
-                                       grasp_closure=set_back.stored_closure(
-                                           synthesis.band_path(config.data_dir, object_name))))
+                                       grasp_set_back_chosen_by="pilot"))
     synergy.save(folder / "bundle", bundle)
     row = dict(object=object_name, z_dim=z_dim, target=config.regressor_target,
                hidden=list(config.regressor.hidden),

@@ -36,7 +36,6 @@ class OnDemandConfig:
     target_grasps: int = 300
     max_attempts: int = 3000
     pilot_attempts: int = 30
-    closure_pilot_attempts: int = 1000
     contact_clouds: int = 162
     haptic_pairs: int = 2730
     z_dim: int = 4
@@ -57,7 +56,6 @@ class OnDemandConfig:
             self, target_grasps=times(self.target_grasps, 4),
             max_attempts=times(self.max_attempts, 200),
             pilot_attempts=times(self.pilot_attempts, 1),
-            closure_pilot_attempts=times(self.closure_pilot_attempts, 1),
             contact_clouds=times(self.contact_clouds, 10),
             haptic_pairs=times(self.haptic_pairs, 20),
             cnf=dataclasses.replace(self.cnf, iterations=times(self.cnf.iterations, 2)),
@@ -68,8 +66,7 @@ class OnDemandConfig:
         return synthesis.GenerationConfig(
             objects=(mesh,), target_grasps=self.target_grasps, max_attempts=self.max_attempts,
             workers=self.workers, seed=self.seed, contact_clouds=self.contact_clouds,
-            haptic_pairs=self.haptic_pairs, pilot=set_back.Pilot(
-                attempts=self.pilot_attempts, closure_attempts=self.closure_pilot_attempts))
+            haptic_pairs=self.haptic_pairs, pilot=set_back.Pilot(attempts=self.pilot_attempts))
 
     def build(self, mesh: MeshObject, folder: pathlib.Path):
         """The synergy stage's models.build.BuildConfig."""
@@ -154,7 +151,7 @@ def synergy_bundle(mesh: MeshObject, cache_dir, config: OnDemandConfig = OnDeman
     stats = json.loads(data_done.read_text())["objects"][0]
     fileio.atomic_write(folder / READY_NAME, json.dumps(dict(
         bundle=str(bundle), kept=stats["kept"], attempted=stats["attempted"],
-        set_back=stats["set_back"], closure=stats["closure"], cnf=rows["cnf"], pca=rows["pca"],
+        set_back=stats["set_back"], cnf=rows["cnf"], pca=rows["pca"],
         regressor_worst_joint=rows["regressor"][0]["worst_joint"],
         regressor_worst_error_percent=rows["regressor"][0]["worst_error_percent"],
         versions=versions.report(), **times), indent=1).encode())

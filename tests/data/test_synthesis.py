@@ -12,7 +12,7 @@ from synergy_suite.data import datasets, set_back, synthesis
 CONFIG = synthesis.GenerationConfig(objects=("apple",), target_grasps=4, max_attempts=40,
                                     chunk_size=4, workers=0, contact_clouds=6,
                                     haptic_pairs=10, num_points=256,
-                                    pilot=set_back.Pilot(attempts=3, closure_attempts=3))
+                                    pilot=set_back.Pilot(attempts=3))
 
 
 @pytest.fixture(scope="module")
@@ -39,24 +39,11 @@ def test_the_pilot_chooses_the_band_that_kept_most_and_the_chunks_use_it(built):
     assert len(chosen["kept"]) == len(CONFIG.pilot.bands)
     assert chosen["band"] == set_back.choose(CONFIG.pilot, chosen["kept"])
     assert tuple(stats["set_back"]) == chosen["band"]
-    # The closure stage ran in the chosen band; the chunks were made with its choice.
-    assert len(chosen["closure_kept"]) == len(CONFIG.pilot.closures)
-    assert chosen["closure"] == stats["closure"] == set_back.choose_closure(
-        CONFIG.pilot, chosen["closure_kept"])
-    chunk = synthesis.read_chunk(out / "grasps" / "apple" / "chunk_00000.npz", CONFIG, "apple",
-                                 set_back.sampler(chosen["band"], chosen["closure"]))
-    assert json.loads(str(chunk["key"]))["sampler"]["closure"] == chosen["closure"]
     # Its attempts are the recorded counts, on seeds no chunk uses.
     env, mesh = synthesis.attempt_environment("apple")
     band = CONFIG.pilot.bands[0]
     assert set_back.kept_in_band(env, mesh, band, CONFIG.pilot.seeds(0, 0)) == chosen["kept"][0]
-    last = len(CONFIG.pilot.closures) - 1
-    assert set_back.kept_in_band(env, mesh, chosen["band"], CONFIG.pilot.closure_seeds(0, last),
-                                 closure=CONFIG.pilot.closures[last]) == chosen["closure_kept"][last]
-    pilot_seeds = [s for b in range(len(CONFIG.pilot.bands)) for s in CONFIG.pilot.seeds(0, b)]
-    pilot_seeds += [s for c in range(last + 1) for s in CONFIG.pilot.closure_seeds(0, c)]
-    assert len(set(pilot_seeds)) == len(pilot_seeds)
-    assert not set(pilot_seeds) & {
+    assert not set(CONFIG.pilot.seeds(0, 0)) & {
         synthesis.attempt_seed(CONFIG, i) for i in range(CONFIG.max_attempts)}
     assert synthesis.kept_grasps(out, "apple", CONFIG)["seeds"].size == 4
 
@@ -65,8 +52,7 @@ def test_attempt_outcomes_count_the_chunks_own_attempts(built):
     out, _ = built
     chunks = sorted((out / "grasps" / "apple").glob("chunk_*.npz"))
     band = synthesis.chosen_band(out, "apple", CONFIG)
-    sampler = synthesis.chosen_sampler(out, "apple", CONFIG)
-    kept = sum(len(synthesis.read_chunk(p, CONFIG, "apple", sampler)["seeds"]) for p in chunks)
+    kept = sum(len(synthesis.read_chunk(p, CONFIG, "apple", band)["seeds"]) for p in chunks)
     attempts = len(chunks) * CONFIG.chunk_size
     totals = synthesis.outcomes(out, CONFIG, attempts, progress=False)
     assert set(totals) == {"apple"} and sum(totals["apple"].values()) == attempts
@@ -74,8 +60,7 @@ def test_attempt_outcomes_count_the_chunks_own_attempts(built):
     # Split in jobs of chunk_size or run at once: the same counts.
     assert synthesis.run_outcomes(out, "apple", 0, attempts, CONFIG) == totals["apple"]
     table = synthesis.outcome_table(out, CONFIG, totals)
-    assert (f"| apple | {'-'.join(f'{100 * v:g}' for v in band)} | {sampler.closure:g} | "
-            f"{attempts} |") in table
+    assert f"| apple | {'-'.join(f'{100 * v:g}' for v in band)} | {attempts} |" in table
     with pytest.raises(ValueError, match="at least one attempt"):
         synthesis.outcomes(out, CONFIG, 0, progress=False)
     assert sorted((out / "grasps" / "apple").glob("chunk_*.npz")) == chunks  # none written
@@ -91,12 +76,8 @@ def test_a_pilot_choice_breaks_ties_towards_the_earlier_band_and_refuses_bad_fil
         set_back.Pilot(attempts=0)
     path = tmp_path / set_back.FILE_NAME
     assert set_back.read(path, pilot, 0, "fast") is None
-    set_back.write(path, pilot, 0, "fast", [0, 1, 2, 3, 0, 0, 0], [80, 120])
-    chosen = set_back.read(path, pilot, 0, "fast")
-    assert chosen["band"] == pilot.bands[3] and chosen["closure"] == 0.7
-    assert set_back.stored_closure(path) == 0.7
-    set_back.write(path, pilot, 0, "fast", [0, 0, 0, 0, 0, 0, 0], None)  # nothing to close on
-    assert set_back.read(path, pilot, 0, "fast")["closure"] == pilot.closures[0]
+    set_back.write(path, pilot, 0, "fast", [0, 1, 2, 3, 0, 0, 0])
+    assert set_back.read(path, pilot, 0, "fast")["band"] == pilot.bands[3]
     with pytest.raises(set_back.PilotError, match="another pilot"):
         set_back.read(path, set_back.Pilot(attempts=5), 0, "fast")
     with pytest.raises(set_back.PilotError, match="another pilot"):
@@ -105,29 +86,6 @@ def test_a_pilot_choice_breaks_ties_towards_the_earlier_band_and_refuses_bad_fil
     with pytest.raises(set_back.PilotError, match="not a readable set-back file"):
         set_back.read(path, pilot, 0, "fast")
     assert path.read_text() == "{broken"
-    path.write_text(json.dumps(dict(band=[0.01, 0.03], kept=[1] * 7, key=set_back.key(
-        pilot, 0, "fast"))))  # a file of the band stage alone
-    with pytest.raises(set_back.PilotError, match="not a readable set-back file"):
-        set_back.read(path, pilot, 0, "fast")
-
-
-def test_the_deepest_closure_stands_unless_a_shallower_one_keeps_clearly_more():
-    pilot = set_back.Pilot(closures=(1.0, 0.85, 0.7), closure_attempts=400)
-    # 400 attempts each: a lead inside twice the difference's standard error changes nothing.
-    assert set_back.choose_closure(pilot, [82, 95, 90]) == 1.0
-    assert set_back.leads(pilot, 120, 80) and not set_back.leads(pilot, 95, 82)
-    assert set_back.choose_closure(pilot, [80, 120, 118]) == 0.85  # 0.7 within 0.85's noise
-    assert set_back.choose_closure(pilot, [80, 120, 170]) == 0.7
-    assert set_back.choose_closure(pilot, [0, 0, 0]) == 1.0
-    assert set_back.choose_closure(pilot, [200, 0, 0]) == 1.0
-    with pytest.raises(ValueError, match="2 counts for 3 closures"):
-        set_back.choose_closure(pilot, [1, 2])
-    for bad, says in ((dict(closures=(0.7, 1.0)), "deepest first"), (dict(closures=(1.2,)),
-                      "in \\(0, 1\\]"), (dict(closures=()), "closures and at least"),
-                      (dict(closure_attempts=0), "closures and at least"),
-                      (dict(margin=-1.0), "margin"), (dict(closure_attempts=30_000), "too many")):
-        with pytest.raises(ValueError, match=says):
-            set_back.Pilot(**bad)
 
 
 def test_a_bundles_recorded_band_is_read_and_a_corrupt_one_named(tmp_path):
@@ -142,13 +100,6 @@ def test_a_bundles_recorded_band_is_read_and_a_corrupt_one_named(tmp_path):
         meta.write_text(text)
         with pytest.raises(set_back.PilotError, match="synergy.json"):
             set_back.recorded_band(tmp_path)
-    for info, expected in (({"grasp_closure": 0.7}, 0.7), ({"grasp_closure": None}, 1.0),
-                           ({}, 1.0)):  # bundles before the closure stage: full closure
-        meta.write_text(json.dumps({"info": info}))
-        assert set_back.recorded_closure(tmp_path) == expected
-    meta.write_text(json.dumps({"info": {"grasp_closure": "deep"}}))
-    with pytest.raises(set_back.PilotError, match="synergy.json: no readable grasp closure"):
-        set_back.recorded_closure(tmp_path)
 
 
 def test_rerun_skips_finished_chunks(built):
@@ -263,8 +214,7 @@ def test_a_shape_the_pilot_cannot_grasp_stops_before_any_chunk(tmp_path, monkeyp
     path = tmp_path / "table top.stl"
     trimesh.creation.box(extents=(0.3, 0.3, 0.01)).export(path)  # wider than the hand
     plate = MeshObject.describe(path)
-    config = dataclasses.replace(CONFIG, objects=(plate,),
-                                 pilot=set_back.Pilot(attempts=1, closure_attempts=1))
+    config = dataclasses.replace(CONFIG, objects=(plate,), pilot=set_back.Pilot(attempts=1))
     out = tmp_path / "data"
     with pytest.raises(synthesis.GenerationError, match="kept none of its 7 attempts"):
         synthesis.generate(out, config, progress=False)

@@ -24,8 +24,7 @@ def data_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("data")
     result = _run("build_datasets.py", "--objects=apple", f"--out={out}", "--target_grasps=4",
                   "--chunk_size=4", "--workers=0", "--contact_clouds=10", "--haptic_pairs=12",
-                  "--num_points=128", "--pilot_attempts=1", "--closure_pilot_attempts=1",
-                  "--nofigures")
+                  "--num_points=128", "--pilot_attempts=1", "--nofigures")
     assert result.returncode == 0, result.stderr
     assert "| apple |" in result.stdout
     return out
@@ -41,12 +40,11 @@ def test_build_datasets_writes_checked_datasets_and_stats(data_dir):
 def test_build_datasets_tells_how_attempts_end_and_writes_no_chunk(tmp_path):
     table = tmp_path / "outcomes.md"
     result = _run("build_datasets.py", "--objects=apple", f"--out={tmp_path}", "--outcomes=3",
-                  "--workers=0", "--pilot_attempts=1", "--closure_pilot_attempts=1",
-                  f"--out_table={table}")
+                  "--workers=0", "--pilot_attempts=1", f"--out_table={table}")
     assert result.returncode == 0, result.stderr
     row = next(line for line in result.stdout.splitlines() if line.startswith("| apple |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells[3] == "3" and sum(int(c.split()[0]) for c in cells[4:]) == 3
+    assert cells[2] == "3" and sum(int(c.split()[0]) for c in cells[3:]) == 3
     assert (tmp_path / "grasps" / "apple" / set_back.FILE_NAME).exists()  # its pilot ran
     assert not list((tmp_path / "grasps" / "apple").glob("chunk_*.npz"))
     assert "--outcomes=3" in table.read_text() and row in table.read_text()
@@ -159,8 +157,7 @@ def can(tmp_path_factory):
 def _mesh_datasets(can, out):
     return _run("build_datasets.py", f"--mesh={can}", f"--out={out}", "--target_grasps=3",
                 "--chunk_size=8", "--workers=0", "--contact_clouds=10", "--haptic_pairs=10",
-                "--num_points=128", "--pilot_attempts=2", "--closure_pilot_attempts=2",
-                "--nofigures")
+                "--num_points=128", "--pilot_attempts=2", "--nofigures")
 
 
 def test_build_datasets_takes_a_mesh_and_chooses_its_set_back(can, tmp_path):
@@ -172,15 +169,13 @@ def test_build_datasets_takes_a_mesh_and_chooses_its_set_back(can, tmp_path):
     assert haptic.object_name == "can" and haptic.points.shape == (10, 128, 3)
     chosen = json.loads((tmp_path / "grasps" / "can" / "set_back.json").read_text())
     assert len(chosen["kept"]) == 7  # every candidate band tried
-    pilot = set_back.Pilot(attempts=2, closure_attempts=2)
-    assert tuple(chosen["band"]) == set_back.choose(pilot, chosen["kept"])
-    assert chosen["closure"] == set_back.choose_closure(pilot, chosen["closure_kept"])
+    assert tuple(chosen["band"]) == set_back.choose(set_back.Pilot(attempts=2), chosen["kept"])
     # A changed file is not mixed with the chunks of the old one.
     import trimesh
     trimesh.creation.cylinder(radius=0.03, height=0.09, sections=32).export(can.parent / "b.stl")
     again = _run("build_datasets.py", f"--mesh={can.parent / 'b.stl'}", "--name=can",
                  f"--out={tmp_path}", "--target_grasps=2", "--chunk_size=8", "--workers=0",
-                 "--pilot_attempts=2", "--closure_pilot_attempts=2", "--nofigures")
+                 "--pilot_attempts=2", "--nofigures")
     assert again.returncode != 0 and "Traceback" not in again.stderr
     assert "set_back.json: chosen by another pilot (object" in again.stderr
     missing = _run("build_datasets.py", "--mesh=/no/such/mug.stl", f"--out={tmp_path}")
@@ -202,8 +197,6 @@ def test_a_mesh_goes_from_its_file_to_a_synergy_space_and_an_evaluation(can, tmp
     bundle = synergy.load(bundle_dir, object_name="can")
     band = json.loads((data / "grasps" / "can" / "set_back.json").read_text())["band"]
     assert bundle.info["grasp_set_back"] == band  # the plans present the hand as the data did
-    assert bundle.info["grasp_closure"] == json.loads(
-        (data / "grasps" / "can" / "set_back.json").read_text())["closure"]
     refused = _run("build_synergy.py", f"--data={data}", f"--mesh={can}", "--export_pretrained")
     assert refused.returncode != 0 and "ships built-in objects only" in refused.stderr
     evaluated = subprocess.run(

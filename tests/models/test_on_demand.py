@@ -52,9 +52,9 @@ def test_a_scaled_build_shrinks_every_stage_but_keeps_each_runnable():
     assert (half.target_grasps, half.contact_clouds, half.cnf.iterations,
             half.regressor.iterations) == (150, 81, 300, 1500)
     tiny = config.scaled(1e-6)
-    assert (tiny.target_grasps, tiny.max_attempts, tiny.pilot_attempts,
-            tiny.closure_pilot_attempts, tiny.contact_clouds, tiny.haptic_pairs,
-            tiny.cnf.iterations, tiny.regressor.iterations) == (4, 200, 1, 1, 10, 20, 2, 10)
+    assert (tiny.target_grasps, tiny.max_attempts, tiny.pilot_attempts, tiny.contact_clouds,
+            tiny.haptic_pairs, tiny.cnf.iterations, tiny.regressor.iterations) == (
+                4, 200, 1, 10, 20, 2, 10)
     for bad in (0, -1, float("nan")):
         with pytest.raises(ValueError, match="budget must be positive"):
             config.scaled(bad)

@@ -104,8 +104,7 @@ def test_a_mesh_without_grasp_data_gets_the_set_back_its_grasp_data_would_choose
     from synergy_suite.data import set_back, synthesis
     from synergy_suite.experts import plans
     described = MeshObject.describe(cup)
-    pilot = set_back.Pilot(bands=((0.01, 0.03), (0.03, 0.05), (0.05, 0.07)), attempts=2,
-                            closure_attempts=1)
+    pilot = set_back.Pilot(bands=((0.01, 0.03), (0.03, 0.05), (0.05, 0.07)), attempts=2)
     chosen = synthesis.choose_bands(tmp_path / "data", synthesis.GenerationConfig(
         objects=(described,), pilot=pilot, workers=0), progress=False)[described]
     expected = sum(chosen["band"]) / 2
