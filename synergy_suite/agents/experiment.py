@@ -56,6 +56,7 @@ class ExperimentConfig:
     eval_episodes: Optional[int] = None
     final_time_limit: Optional[int] = None
     final_episodes: Optional[int] = None
+    search_spread: Optional[bool] = None
 
     def __post_init__(self):
         for name in self.objects:  # every run's settings fail here, before any starts
@@ -72,7 +73,8 @@ class ExperimentConfig:
             executor=self.executor, physics=self.physics, iterations=self.iterations,
             episodes_per_iteration=self.episodes_per_iteration, time_limit=self.time_limit,
             eval_every=self.eval_every, eval_episodes=self.eval_episodes,
-            final_time_limit=self.final_time_limit, final_episodes=self.final_episodes)
+            final_time_limit=self.final_time_limit, final_episodes=self.final_episodes,
+            search_spread=self.search_spread)
 
     @property
     def example(self) -> config_lib.TrainConfig:

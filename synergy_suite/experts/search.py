@@ -16,7 +16,8 @@ the hand-tuned results once chose per object:
 - at the scoring horizon, the closing schedule and the re-grasps.
 Rounds, each on fresh episodes, the arm always feeding its gravity forward:
 1. screen: every candidate runs `screen_episodes` at the training horizon;
-2. semifinal: the `semifinalists` best run `semifinal_episodes` more, ranked on all;
+2. semifinal: the `semifinalists` best run `semifinal_episodes` more, ranked on all
+   (with `spread_semifinal`, at most semifinalists / geometries from any one geometry);
 3. final: the `finalists` best run `final_episodes` more;
 4. horizon: every finalist with every closing duration runs `horizon_episodes` at
    the run's scoring horizon with its re-grasps (TrainConfig.final_time_limit and
@@ -33,6 +34,7 @@ each finished trial is appended to `teacher_trials.jsonl` there, so a search tha
 is stopped resumes at its next trial and chooses what an unbroken one would.
 """
 
+import collections
 import concurrent.futures
 import dataclasses
 import hashlib
@@ -73,6 +75,8 @@ class Search:
     screen_episodes: int = 2
     semifinalists: int = 32
     semifinal_episodes: int = 6
+    # At most semifinalists / geometries of the semifinal from any one geometry (_spread).
+    spread_semifinal: bool = False
     finalists: int = 8
     final_episodes: int = 24
     close_durations: Tuple[int, ...] = (20, 40)  # steps from close_at to carry_at
@@ -301,6 +305,23 @@ def _ranked(scored):
     return sorted(scored, key=lambda t: (-t[0], -t[1], t[2]))
 
 
+def _spread(ranked, candidates: List[Dict], count: int):
+    """The `count` best of `ranked`, at most ceil(count / geometries) of any one
+    geometry. Why: two screen episodes rank thousands of candidates mostly by how fast
+    their luckiest grasps relocate, so an unspread cut can fill the semifinal with
+    one geometry and drop the one that relocates most often at the horizon."""
+    quota = -(-count // len({c["geometry"] for c in candidates}))
+    taken, per_geometry = [], collections.Counter()
+    for entry in ranked:
+        geometry = candidates[entry[2]]["geometry"]
+        if per_geometry[geometry] < quota:
+            per_geometry[geometry] += 1
+            taken.append(entry)
+            if len(taken) == count:
+                break
+    return taken
+
+
 def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
                 retries: int = 0, progress: bool = True, factory: Optional[Callable] = None,
                 horizon_factory: Optional[Callable] = None, workers: int = 1,
@@ -324,7 +345,8 @@ def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
         episodes += len(candidates) * search.screen_episodes
         ranked = _ranked([(*score, i) for i, score in enumerate(scores)])
         if search.semifinalists:  # more episodes for the best screened, ranked on all
-            best = ranked[:search.semifinalists]
+            best = (_spread(ranked, candidates, search.semifinalists)
+                    if search.spread_semifinal else ranked[:search.semifinalists])
             more = trials.score([(candidates[i], semifinal_seeds) for _, _, i in best],
                                 "teacher search: semifinal", progress)
             pooled = []

@@ -238,3 +238,18 @@ def test_eval_scores_a_residual_policy_on_its_plan_and_the_plan_alone(tmp_path):
     lost = _eval(f"--checkpoint={run}", "--episodes=1")
     assert lost.returncode != 0 and "the plan its policy corrects is lost" in lost.stderr
     assert "Traceback" not in lost.stderr
+
+
+@pytest.mark.parametrize("spread", [False, True])
+def test_the_run_searches_with_its_semifinal_spread_or_not(tmp_path, monkeypatch, spread):
+    asked = {}
+
+    def make_plan(workdir, env, name, seed, **kwargs):
+        asked.update(kwargs)
+        return plans.RelocatePlan()
+    monkeypatch.setattr(teacher, "make_plan", make_plan)
+    config = _config(search_spread=spread, search_budget=0.5, residual=False)
+    builder.teacher_plan(config, builder.make_env_factory(config), str(tmp_path))
+    assert asked["search"].spread_semifinal is spread
+    assert asked["search"] == dataclasses.replace(teacher.SEARCH.scaled(0.5),
+                                                  spread_semifinal=spread)

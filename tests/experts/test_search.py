@@ -53,6 +53,28 @@ def test_candidates_cover_the_geometries_and_the_synergy_grid(space, geometries,
             itertools.product((0.0, 1.0), repeat=4))
 
 
+def test_the_semifinal_spreads_over_geometries_in_rank_order():
+    candidates = [dict(geometry=g) for g in "aaaabbbc"]  # a leads the screen
+    ranked = [(2, 9.0 - i, i) for i in range(8)]
+    # 4 semifinalists over 3 geometries: at most 2 of any one, taken best first.
+    assert search._spread(ranked, candidates, 4) == [ranked[i] for i in (0, 1, 4, 5)]
+    # Fewer candidates than the quota allows: all of them, as a plain cut would take.
+    assert search._spread(ranked, candidates, 32) == ranked
+    # One candidate per geometry (joints): the plain cut.
+    singles = [dict(geometry=str(i)) for i in range(8)]
+    assert search._spread(ranked, singles, 3) == ranked[:3]
+
+
+def test_a_spread_search_takes_its_semifinalists_from_distinct_geometries():
+    env = _env("synergy_grip")
+    spread = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=1, finalists=3,
+                                 spread_semifinal=True)
+    chosen = search.search_plan(env, seed=3, search=spread, progress=False)
+    # 3 semifinalists over 8 geometries: one each, so all finalists differ in geometry.
+    assert len({f["plan"]["geometry"] for f in chosen["finalists"]}) == 3
+    assert chosen["episodes"] == len(search.candidate_plans(env, spread)) + 3 + 3
+
+
 def test_every_depth_is_a_geometry_of_its_own():
     deep = dataclasses.replace(_TINY, levels=(0.0,), grasp_depths=(0.0, 0.02))
     by_name = {c["geometry"]: search.plan_from(c)
