@@ -171,6 +171,8 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
              f"x {c.episodes_per_iteration} episodes x horizon {c.time_limit})"
              + (", a residual on the plan its teacher search chose (the search's env steps "
                 "in each run's teacher.json, on top)" if c.residual else "")
+             + (", the search's semifinal spread over plan geometries" if c.search_spread
+                else "")
              + (f", {c.demo_episodes} demonstrations" if c.demo_episodes else "")
              + f", {c.contact_cone} friction cones; seeds {list(config.seeds)}. Paper: from "
              "scratch, 5000 x 200 x 1000 (10^9 steps), 3 seeds.", ""]
