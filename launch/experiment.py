@@ -58,9 +58,6 @@ _EVAL_EPISODES = flags.DEFINE_integer("eval_episodes", None, "Episodes per evalu
 _FINAL_TIME_LIMIT = flags.DEFINE_integer("final_time_limit", None,
                                          "Steps per episode of the final evaluation.")
 _FINAL_EPISODES = flags.DEFINE_integer("final_episodes", None, "Final evaluation episodes.")
-_SEARCH_SPREAD = flags.DEFINE_bool("search_spread", None, "The teacher search's semifinal "
-                                   "takes at most semifinalists / geometries from any one "
-                                   "plan geometry.")
 
 
 def config_from_flags() -> experiment.ExperimentConfig:
@@ -84,7 +81,7 @@ def config_from_flags() -> experiment.ExperimentConfig:
             iterations=_ITERATIONS.value, episodes_per_iteration=_EPISODES.value,
             time_limit=_TIME_LIMIT.value, eval_every=_EVAL_EVERY.value,
             eval_episodes=_EVAL_EPISODES.value, final_time_limit=_FINAL_TIME_LIMIT.value,
-            final_episodes=_FINAL_EPISODES.value, search_spread=_SEARCH_SPREAD.value)
+            final_episodes=_FINAL_EPISODES.value)
     except (ValueError, TypeError, tasks.MeshError) as e:
         raise app.UsageError(str(e))
 

@@ -98,9 +98,6 @@ _TEACHER = flags.DEFINE_enum("teacher", None, list(teacher.TEACHERS), teacher.HE
 _SEARCH_BUDGET = flags.DEFINE_float(
     "search_budget", None, "With --teacher=search: its episodes and finalists as a share of "
     "the default search's (0.25: about a quarter of its time, a noisier choice).")
-_SEARCH_SPREAD = flags.DEFINE_bool(
-    "search_spread", None, "With --teacher=search: its semifinal takes at most "
-    "semifinalists / geometries from any one plan geometry.")
 _BC_EPOCHS = flags.DEFINE_integer("bc_epochs", None, "Epochs of each behaviour-cloning fit.")
 _CURRICULUM_STAGES = flags.DEFINE_integer(
     "curriculum_stages", None, "Stages of the start-state curriculum (0: none; the last "
@@ -134,7 +131,7 @@ def config_from_flags() -> config_lib.TrainConfig:
         demo_episodes=_DEMOS.value,
         observe_time=_OBSERVE_TIME.value, clock_steps=_CLOCK_STEPS.value,
         contact_cone=_CONTACT_CONE.value, teacher=_TEACHER.value,
-        search_budget=_SEARCH_BUDGET.value, search_spread=_SEARCH_SPREAD.value,
+        search_budget=_SEARCH_BUDGET.value,
         residual=_RESIDUAL.value,
         incremental=_INCREMENTAL.value,
         curriculum_stages=_CURRICULUM_STAGES.value,

@@ -56,7 +56,6 @@ class ExperimentConfig:
     eval_episodes: Optional[int] = None
     final_time_limit: Optional[int] = None
     final_episodes: Optional[int] = None
-    search_spread: Optional[bool] = None
 
     def __post_init__(self):
         for name in self.objects:  # every run's settings fail here, before any starts
@@ -73,8 +72,7 @@ class ExperimentConfig:
             executor=self.executor, physics=self.physics, iterations=self.iterations,
             episodes_per_iteration=self.episodes_per_iteration, time_limit=self.time_limit,
             eval_every=self.eval_every, eval_episodes=self.eval_episodes,
-            final_time_limit=self.final_time_limit, final_episodes=self.final_episodes,
-            search_spread=self.search_spread)
+            final_time_limit=self.final_time_limit, final_episodes=self.final_episodes)
 
     @property
     def example(self) -> config_lib.TrainConfig:
@@ -171,8 +169,6 @@ def table2(config: ExperimentConfig, results: List[Dict]) -> str:
              f"x {c.episodes_per_iteration} episodes x horizon {c.time_limit})"
              + (", a residual on the plan its teacher search chose (the search's env steps "
                 "in each run's teacher.json, on top)" if c.residual else "")
-             + (", the search's semifinal spread over plan geometries" if c.search_spread
-                else "")
              + (f", {c.demo_episodes} demonstrations" if c.demo_episodes else "")
              + f", {c.contact_cone} friction cones; seeds {list(config.seeds)}. Paper: from "
              "scratch, 5000 x 200 x 1000 (10^9 steps), 3 seeds.", ""]

@@ -16,8 +16,8 @@ the hand-tuned results once chose per object:
 - at the scoring horizon, the closing schedule and the re-grasps.
 Rounds, each on fresh episodes, the arm always feeding its gravity forward:
 1. screen: every candidate runs `screen_episodes` at the training horizon;
-2. semifinal: the `semifinalists` best run `semifinal_episodes` more, ranked on all
-   (with `spread_semifinal`, at most semifinalists / geometries from any one geometry);
+2. semifinal: the `semifinalists` best, at most semifinalists / geometries of any one
+   geometry, run `semifinal_episodes` more, ranked on all;
 3. final: the `finalists` best run `final_episodes` more;
 4. horizon: every finalist with every closing duration runs `horizon_episodes` at
    the run's scoring horizon with its re-grasps (TrainConfig.final_time_limit and
@@ -75,8 +75,6 @@ class Search:
     screen_episodes: int = 2
     semifinalists: int = 32
     semifinal_episodes: int = 6
-    # At most semifinalists / geometries of the semifinal from any one geometry (_spread).
-    spread_semifinal: bool = False
     finalists: int = 8
     final_episodes: int = 24
     close_durations: Tuple[int, ...] = (20, 40)  # steps from close_at to carry_at
@@ -345,8 +343,7 @@ def search_plan(env, seed: int, search: Search = SEARCH, horizon_env=None,
         episodes += len(candidates) * search.screen_episodes
         ranked = _ranked([(*score, i) for i, score in enumerate(scores)])
         if search.semifinalists:  # more episodes for the best screened, ranked on all
-            best = (_spread(ranked, candidates, search.semifinalists)
-                    if search.spread_semifinal else ranked[:search.semifinalists])
+            best = _spread(ranked, candidates, search.semifinalists)
             more = trials.score([(candidates[i], semifinal_seeds) for _, _, i in best],
                                 "teacher search: semifinal", progress)
             pooled = []

@@ -39,8 +39,6 @@ def test_finished_runs_are_not_repeated_and_the_table_is_written(tmp_path):
     assert "| apple |" in table and "93.66 ± 2.08" in table and "85.33 ± 6.03" in table
     assert f"{100 * results[0]['success_rate']:.1f} ± 0.0 (n=1)" in table
     assert "recipe `scratch`: 40 NPG env steps per policy" in table
-    assert "spread" not in table and "semifinal spread over plan geometries" in (
-        experiment.table2(dataclasses.replace(config, search_spread=True), results))
     teachers = experiment.teacher_table(config).splitlines()
     assert len(teachers) == 2 + len(config.runs())  # from scratch: no teacher
     assert teachers[2] == (f"| apple | synergy | 0 | — | — | — | 0 | — | "

@@ -240,16 +240,19 @@ def test_eval_scores_a_residual_policy_on_its_plan_and_the_plan_alone(tmp_path):
     assert "Traceback" not in lost.stderr
 
 
-@pytest.mark.parametrize("spread", [False, True])
-def test_the_run_searches_with_its_semifinal_spread_or_not(tmp_path, monkeypatch, spread):
+def test_the_run_searches_with_its_budget(tmp_path, monkeypatch):
     asked = {}
 
     def make_plan(workdir, env, name, seed, **kwargs):
         asked.update(kwargs)
         return plans.RelocatePlan()
     monkeypatch.setattr(teacher, "make_plan", make_plan)
-    config = _config(search_spread=spread, search_budget=0.5, residual=False)
+    config = _config(search_budget=0.5, residual=False)
     builder.teacher_plan(config, builder.make_env_factory(config), str(tmp_path))
-    assert asked["search"].spread_semifinal is spread
-    assert asked["search"] == dataclasses.replace(teacher.SEARCH.scaled(0.5),
-                                                  spread_semifinal=spread)
+    assert asked["search"] == teacher.SEARCH.scaled(0.5) != teacher.SEARCH
+
+
+def test_a_checkpoint_saved_while_the_spread_was_a_flag_still_loads():
+    config = _config(residual=False)
+    saved = dict(dataclasses.asdict(config), search_spread=True)
+    assert training.config_from_dict(saved) == config

@@ -65,10 +65,9 @@ def test_the_semifinal_spreads_over_geometries_in_rank_order():
     assert search._spread(ranked, singles, 3) == ranked[:3]
 
 
-def test_a_spread_search_takes_its_semifinalists_from_distinct_geometries():
+def test_the_search_takes_its_semifinalists_from_distinct_geometries():
     env = _env("synergy_grip")
-    spread = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=1, finalists=3,
-                                 spread_semifinal=True)
+    spread = dataclasses.replace(_TINY, semifinalists=3, semifinal_episodes=1, finalists=3)
     chosen = search.search_plan(env, seed=3, search=spread, progress=False)
     # 3 semifinalists over 8 geometries: one each, so all finalists differ in geometry.
     assert len({f["plan"]["geometry"] for f in chosen["finalists"]}) == 3

@@ -80,9 +80,7 @@ def teacher_plan(config: TrainConfig, factory: TaskFactory, workdir: Optional[st
         horizon_env = horizon_factory()
     workers = config.num_actors if config.executor == "process" else 1  # this machine's
     return search.make_plan(workdir, plain(), config.teacher, config.seed, progress=progress,
-                            search=dataclasses.replace(
-                                search.SEARCH.scaled(config.search_budget),
-                                spread_semifinal=config.search_spread),
+                            search=search.SEARCH.scaled(config.search_budget),
                             horizon_env=horizon_env, retries=config.final_retries,
                             factory=plain, horizon_factory=horizon_factory, workers=workers)
 

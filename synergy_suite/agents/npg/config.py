@@ -102,8 +102,6 @@ class TrainConfig:
     teacher: str = "default"
     # The teacher search's episodes and finalists, as a share of experts.search.SEARCH's.
     search_budget: float = 1.0
-    # The search's semifinal spread over the plan geometries (Search.spread_semifinal).
-    search_spread: bool = False
     # The policy's action is added to the teacher's plan's (experts/residual.py), and
     # the policy starts at zero (its last layer zeroed): it starts as the teacher, and
     # NPG improves the teacher, not its clone. Without demonstrations.

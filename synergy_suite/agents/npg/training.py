@@ -43,6 +43,7 @@ class CheckpointError(RuntimeError):
 def config_from_dict(d: Dict[str, Any]) -> TrainConfig:
     d = dict(d)
     d.setdefault("physics", "dapg")  # saved before scenes existed: DAPG's was the only one
+    d.pop("search_spread", None)  # saved while the semifinal's spread was a flag: now always
     from synergy_suite.tasks import mesh_object
     d["mesh"] = mesh_object.from_dict(d.get("mesh"))
     npg = dict(d.pop("npg"))
