@@ -26,7 +26,8 @@ scripted plan a run's teacher chose (`--teacher_of`: its teacher.json, on the
 run's task and action space). Each line ends with the episodes' outcomes: success,
 or the first stage that failed (no_lift, dropped, missed_target, brief_at_target).
 --report and --pose_plot also split each line's success by where the object started
-(how far forward, how far the hand must turn to lay it across the fingers).
+(how far forward, and which way and how far the hand must turn to lay it across the
+fingers).
 --plan_override changes fields of the scripted plan (`--policy=scripted`, and
 every `--teacher_of` plan): with the same --seed, the same episodes, so one change
 to a teacher is measured against the plan it chose. --run_time_limit and
@@ -118,8 +119,8 @@ _PLAN_OVERRIDE = flags.DEFINE_multi_string(
     "--plan_override=hover=0.05 --plan_override=retries=6 "
     "--plan_override='grasp_synergy=(-1, 1, -1, 1)'. Repeatable.")
 _POSE_PLOT = flags.DEFINE_string("pose_plot", None, "Also plot every line's success by the "
-                                 "object's initial pose (how far forward it starts, how far "
-                                 "the hand must turn to it) to this PNG.")
+                                 "object's initial pose (how far forward it starts, which "
+                                 "way and how far the hand must turn to it) to this PNG.")
 
 
 def _plan_overrides():

@@ -140,11 +140,12 @@ def _planar_pose(env) -> Tuple[float, float, float]:
 @dataclasses.dataclass(frozen=True)
 class PoseBins:
     """How success_by_pose splits the episodes: by how far forward the object starts
-    (y, m; the arm stands at -y; DAPG's range is [-0.15, 0.3]) and by how far its long
-    axis (x) is turned from the hand's cross axis (degrees, folded to [0, 90]: the
-    turn the hand must make to lay the object across its fingers)."""
+    (y, m; the arm stands at -y; DAPG's range is [-0.15, 0.3]) and by the turn the hand
+    must make to lay the object across its fingers (degrees in [-90, 90), positive
+    counter-clockwise seen from above). Signed, because the hand's reach is not: its
+    wrist deviates 30 degrees one way and 10 the other."""
     forward_edges: Tuple[float, ...] = (-0.15, 0.0, 0.15, 0.3)
-    turn_edges: Tuple[float, ...] = (0.0, 30.0, 60.0, 90.0)
+    turn_edges: Tuple[float, ...] = (-90.0, -60.0, -30.0, 0.0, 30.0, 60.0, 90.0)
 
     def __post_init__(self):
         for name, edges in (("forward_edges", self.forward_edges),
@@ -154,10 +155,10 @@ class PoseBins:
 
 
 def hand_turn_degrees(yaw) -> np.ndarray:
-    """How far (degrees, in [0, 90]) the hand must turn from home to lay an object
-    of this yaw across its fingers."""
+    """The turn (degrees, in [-90, 90), positive counter-clockwise seen from above)
+    the hand must make from home to lay an object of this yaw across its fingers."""
     from synergy_suite.tasks import kinematics
-    return np.degrees(np.abs(kinematics.fold_yaw(yaw)))
+    return np.degrees(kinematics.fold_yaw(yaw))
 
 
 def success_by_pose(result: EvalResult, bins: PoseBins = PoseBins()
@@ -223,7 +224,8 @@ def plot_success_by_pose(rows: Sequence[Tuple[str, str, EvalResult]], path: str,
     width = 0.8 / len(rows)
     colors = line_colors(len(rows))
     for axis, factor, title in zip(axes, ("forward", "turn"), (
-            "by how far forward the object starts", "by how far the hand must turn")):
+            "by how far forward the object starts",
+            "by the hand's turn (degrees, + counter-clockwise from above)")):
         for j, (task, description, result) in enumerate(rows):
             per_bin = success_by_pose(result, bins)[factor]
             rates = [100 * s / n if n else 0.0 for _, n, s in per_bin]

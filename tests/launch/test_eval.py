@@ -104,18 +104,21 @@ def test_success_by_pose_bins_forward_distance_and_hand_turn():
                       [0.0, 0.2, np.radians(-100.0)],  # folds to 80 degrees
                       [0.0, 0.05, np.radians(45.0)],
                       [0.0, 0.0, np.radians(40.0)],  # lower edges belong to the upper bin
-                      [0.0, 0.5, 0.0]])  # beyond the edges: counted nowhere by forward
+                      [0.0, 0.5, np.radians(-45.0)]])  # beyond the forward edges: nowhere there
     result = evaluation.EvalResult(
         returns=np.zeros(n), successes=np.array([1, 1, 0, 1, 0, 0], bool),
         goal_steps=np.zeros(n), outcomes=np.array(["x"] * n), initial_poses=poses)
     table = evaluation.success_by_pose(result)
     assert [(n, s) for _, n, s in table["forward"]] == [(1, 1), (2, 1), (2, 1)]
-    assert [(n, s) for _, n, s in table["turn"]] == [(3, 2), (2, 1), (1, 0)]
-    assert table["turn"][0][0] == "turn 0..30 deg"
-    assert "| 100 (1) | 50 (2) | 50 (2) | 67 (3) | 50 (2) | 0 (1) |" in evaluation.pose_table(
-        [("relocate_apple", "p", result)])
+    # Signed turns: -45 lies apart from +45 and +40.
+    assert [(n, s) for _, n, s in table["turn"]] == [(0, 0), (1, 0), (0, 0), (2, 2), (2, 1),
+                                                     (1, 0)]
+    assert table["turn"][3][0] == "turn 0..30 deg"
+    assert table["turn"][0][0] == "turn -90..-60 deg"
+    assert ("| 100 (1) | 50 (2) | 50 (2) | - (0) | 0 (1) | - (0) | 100 (2) | 50 (2) | 0 (1) |"
+            in evaluation.pose_table([("relocate_apple", "p", result)]))
     np.testing.assert_allclose(evaluation.hand_turn_degrees(np.radians([-170.0, 95.0, 90.0])),
-                               [10.0, 85.0, 90.0])
+                               [10.0, -85.0, -90.0])
     with pytest.raises(ValueError, match="forward_edges must be at least 2 increasing"):
         evaluation.PoseBins(forward_edges=(0.1, 0.0))
     with pytest.raises(ValueError, match="no results"):
