@@ -236,6 +236,9 @@ def main(argv):
         print(f"final evaluation: {100 * final['success_rate']:.1f} % success, return "
               f"{final['mean_return']:.1f}, {final['episodes']} episodes of "
               f"{final['time_limit']} steps (re-grasps {final['retries']})")
+        if final.get("outcomes"):
+            print("outcomes: " + ", ".join(f"{name} {count}"
+                                           for name, count in final["outcomes"].items()))
     print(f"workdir: {workdir} (checkpoint.pkl, progress.csv, final.json, tensorboard/, "
           f"learning_curve.png)")
 

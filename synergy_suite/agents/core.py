@@ -25,6 +25,7 @@ class Episode:
     terminated: bool  # a true termination (bootstrap 0), not a time-limit truncation
     success: bool  # the task's own verdict, if it has one
     seed: int  # the per-episode seed it was collected with
+    outcome: str = ""  # the task's episode_outcome (where it failed), if it has one
 
     @property
     def length(self) -> int:

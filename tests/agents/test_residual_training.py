@@ -1,5 +1,6 @@
 """Residual runs: the policy starts as its teacher's plan, trains, resumes, evaluates."""
 
+import collections
 import dataclasses
 import json
 import os
@@ -14,6 +15,7 @@ from synergy_suite.agents import executors
 from synergy_suite.agents.npg import acting, builder, training
 from synergy_suite.agents.npg.config import TrainConfig
 from synergy_suite.experts import plans, residual, search as teacher
+from synergy_suite.tasks import relocate
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -152,6 +154,12 @@ def test_the_plan_replaces_the_policy_only_where_it_relocates_more_often(
     assert final["successes"] == [bool(e.success) for e in direct]
     assert final["mean_return"] == pytest.approx(
         np.mean([e.episode_return for e in direct]), abs=1e-12)
+    # Where each scored episode failed, in the task's words, counted.
+    assert all(e.outcome in relocate.OUTCOMES for e in direct)
+    assert final["outcomes"] == dict(collections.Counter(e.outcome for e in direct)
+                                     .most_common())
+    assert sum(final["outcomes"].values()) == len(direct)
+    assert final["outcomes"].get("success", 0) == sum(final["successes"])
     # Resumed: neither the choice nor the final evaluation is repeated.
     again = loop_with_stubbed_choice()
     assert again.final_evaluation() == final

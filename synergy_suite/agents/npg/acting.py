@@ -85,17 +85,25 @@ class NPGActor(core.Actor):
         self._rewards.append(float(next_timestep.reward))
         self._observations.append(flatten_observation(next_timestep.observation))
 
-    def episode(self, last: dm_env.TimeStep, success: bool, seed: int) -> core.Episode:
+    def episode(self, last: dm_env.TimeStep, success: bool, seed: int,
+                outcome: str = "") -> core.Episode:
         return core.Episode(
             observations=np.stack(self._observations), actions=np.stack(self._actions),
             rewards=np.array(self._rewards), terminated=bool(last.discount == 0.0),
-            success=bool(success), seed=seed)
+            success=bool(success), seed=seed, outcome=outcome)
 
 
 def episode_success(env) -> bool:
     """The task's verdict where it has one (Relocate), else False."""
     task = getattr(env, "task", None)
     return bool(getattr(task, "episode_success", False))
+
+
+def episode_outcome(env) -> str:
+    """Where the episode failed, in the task's words (Relocate.episode_outcome: success,
+    no_lift, dropped, ...), else ""."""
+    outcome = getattr(getattr(env, "task", None), "episode_outcome", None)
+    return "" if outcome is None else str(outcome(env.physics))
 
 
 def collect(env, snapshot: Dict[str, Any], seeds: Sequence[Tuple[int, Any]],
@@ -115,5 +123,6 @@ def collect(env, snapshot: Dict[str, Any], seeds: Sequence[Tuple[int, Any]],
             env.task.start_next_episode_at(start)
         actor.seed(seed + 1)
         last = loop.run_episode()
-        out.append((index, actor.episode(last, episode_success(env), seed)))
+        out.append((index, actor.episode(last, episode_success(env), seed,
+                                         episode_outcome(env))))
     return out

@@ -6,6 +6,7 @@ So a run interrupted and resumed from its last checkpoint computes the same
 numbers as one that never stopped.
 """
 
+import collections
 import csv
 import dataclasses
 import io
@@ -122,6 +123,13 @@ def final_seeds(config: TrainConfig, episodes: Optional[int] = None) -> List[int
 def select_seeds(config: TrainConfig) -> List[int]:
     """The episode seeds on which a residual run chooses between its policy and its plan."""
     return acting.episode_seeds(config.seed + _SELECT_SALT, 0, config.select_episodes)
+
+
+def outcome_counts(episodes) -> Dict[str, int]:
+    """Episodes per outcome (the task's words: success, no_lift, dropped, ...), the most
+    frequent first; empty where the task names none. Why: a success rate cannot say
+    whether the grasp or the carry fails."""
+    return dict(collections.Counter(e.outcome for e in episodes if e.outcome).most_common())
 
 
 def zero_residual(snapshot):
@@ -437,7 +445,8 @@ class TrainingLoop:
                     successes=[bool(e.success) for e in episodes],
                     success_rate=float(np.mean([e.success for e in episodes])),
                     mean_return=float(np.mean([e.episode_return for e in episodes])),
-                    env_steps=int(sum(e.length for e in episodes)))
+                    env_steps=int(sum(e.length for e in episodes)),
+                    outcomes=outcome_counts(episodes))
         except BaseException:  # interrupted: stop its actors at once
             executor.close(terminate=True)
             raise
