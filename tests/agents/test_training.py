@@ -218,6 +218,9 @@ def test_train_and_eval_scripts_on_a_relocate_task(tmp_path):
     assert (final["iteration"], final["episodes"], final["time_limit"], final["retries"],
             final["kept"]) == (2, 3, 40, 6, selection["kept"])
     assert f"final evaluation: {100 * final['success_rate']:.1f} % success" in first.stdout
+    assert sum(final["outcomes"].values()) == 3  # each scored episode's stage, printed
+    assert "outcomes: " + ", ".join(f"{k} {n}" for k, n in final["outcomes"].items()) \
+        in first.stdout
     evaluated = subprocess.run(
         [sys.executable, os.path.join(ROOT, "launch", "eval.py"), f"--checkpoint={workdir}",
          "--episodes=2"], capture_output=True, text=True, timeout=600, cwd=ROOT)
