@@ -220,26 +220,30 @@ def plot_success_by_pose(rows: Sequence[Tuple[str, str, EvalResult]], path: str,
 
     if not rows:
         raise ValueError("no results to plot")
-    figure, axes = plt.subplots(1, 2, figsize=(12, 4.5 + 0.25 * len(rows)), sharey=True)
+    height = 4.5 + 0.2 * len(rows)  # inches: the bars, then one legend line per row
+    figure, axes = plt.subplots(1, 2, figsize=(12, height), sharey=True)
     width = 0.8 / len(rows)
     colors = line_colors(len(rows))
-    for axis, factor, title in zip(axes, ("forward", "turn"), (
-            "by how far forward the object starts",
-            "by the hand's turn (degrees, + counter-clockwise from above)")):
+    for axis, factor, title, unit in zip(axes, ("forward", "turn"), (
+            "by how far forward the object starts", "by the hand's turn to it"), (
+            "y (m; the arm stands at -y)", "turn (degrees; + counter-clockwise from above)")):
         for j, (task, description, result) in enumerate(rows):
             per_bin = success_by_pose(result, bins)[factor]
             rates = [100 * s / n if n else 0.0 for _, n, s in per_bin]
             # Paths shortened to their last part: run folders tell the lines apart.
             axis.bar(np.arange(len(per_bin)) + (j - (len(rows) - 1) / 2) * width, rates,
                      width, color=colors[j], label=re.sub(r"=\S*/", "=", f"{task}  {description}"))
-        axis.set_xticks(np.arange(len(per_bin)), [label for label, _, _ in per_bin])
+        # The bin's range only ("-90..-60"): the axis label names the factor and unit.
+        axis.set_xticks(np.arange(len(per_bin)),
+                        [label.split()[1] for label, _, _ in per_bin])
+        axis.set_xlabel(unit)
         axis.set_title(f"success {title}")
         axis.set_ylim(0, 100)
     axes[0].set_ylabel("success %")
-    rows_of_legend = (len(rows) + 1) // 2
-    figure.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=2,
+    # One line per row: two columns of run paths ran off the figure's edges.
+    figure.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=1,
                   fontsize=8, frameon=False)
-    figure.tight_layout(rect=(0, 0.05 * rows_of_legend, 1, 1))
+    figure.tight_layout(rect=(0, (0.17 * len(rows) + 0.15) / height, 1, 1))
     with atomic_output(path) as tmp:
         figure.savefig(tmp, dpi=100, format="png")
     plt.close(figure)

@@ -253,7 +253,7 @@ def test_eval_reports_a_runs_policy_and_its_teachers_plan(tmp_path):
         cells = row.strip("| ").split(" | ")[2:]
         episodes = [int(c.split("(")[1].rstrip(")")) for c in cells]
         assert sum(episodes[:3]) == 2 and sum(episodes[3:]) == 2, row
-    assert imageio.imread(str(plot)).shape[:2] == (500, 1200)  # 4.5 + 0.25 in per line
+    assert imageio.imread(str(plot)).shape[:2] == (490, 1200)  # 4.5 + 0.2 in per line
 
     # One change to the teacher's plan, on the same episodes: its own score, labelled.
     lower = _run(f"--teacher_of={run}", "--episodes=2", "--plan_override=hover=0.02")
